@@ -1,0 +1,1 @@
+"""Overhead crane control laws and nodes."""

@@ -1,0 +1,37 @@
+"""Topic and joint names of the crane suite (see DESIGN.md, "Interface contract").
+
+Topic names are relative so they can be remapped or pushed into a namespace; the two
+ROS-wide topics (``/diagnostics``, ``/clock``) are absolute, as in the ROS conventions.
+"""
+
+JOINT_STATES = "joint_states"
+"""sensor_msgs/JointState, plant -> controller and logger, one sample per plant step."""
+
+FORCE_COMMAND = "force_command"
+"""std_msgs/Float64, controller -> plant, trolley force F [N]."""
+
+CONTROLLER_STATE = "controller_state"
+"""std_msgs/Float64MultiArray, controller -> logger, one record per control step."""
+
+DIAGNOSTICS = "/diagnostics"
+"""diagnostic_msgs/DiagnosticArray, every node, about 1 Hz."""
+
+CLOCK = "/clock"
+"""rosgraph_msgs/Clock, published by the simulator in lock-step mode only."""
+
+PARAMETER_EVENTS = "/parameter_events"
+"""rcl_interfaces/ParameterEvent, published by rclpy for every parameter change."""
+
+JOINT_TROLLEY = "trolley"
+"""Prismatic joint: position x [m], velocity x_dot [m/s], effort = applied force F [N]."""
+
+JOINT_SWING = "payload_swing"
+"""Revolute joint: position theta [rad] (0 = hanging straight down), velocity [rad/s]."""
+
+JOINT_NAMES = (JOINT_TROLLEY, JOINT_SWING)
+"""Joint order the plants publish; receivers match by name, not by position."""
+
+LAW_IDS = {"apdsmc": 0, "lqr": 1, "ecc": 2, "smc": 3, "pd": 4}
+"""Numeric code of each control law in the ``law_id`` entry of ``controller_state``."""
+
+LAW_NAMES = {v: k for k, v in LAW_IDS.items()}

@@ -1,0 +1,1 @@
+"""Overhead crane plant: model, simulator node, testbed emulator."""

@@ -1,0 +1,249 @@
+"""The 2D overhead crane of the paper, eqs. (1)-(3), and a fixed-step RK4 integrator.
+
+Pure Python (``math`` only, no numpy on the per-step path: plain floats are ~10x cheaper
+for a 4-state system), no rclpy. Time enters as ``dt`` [s].
+
+Equations of motion, with the typo of the paper's eq. (2) fixed (it prints x_dot where
+the Lagrangian gives x_ddot)::
+
+    (m_x + m_p) x'' + m_p l cos(th) th'' - m_p l th'^2 sin(th) = F - f_rx + f_d      (1)
+    m_p l^2 th'' + m_p l cos(th) x''   + m_p g l sin(th)     = f_d l cos(th)       (2)
+    f_rx = f0rx tanh(x'/eps) - k_rx |x'| x'                                         (3)
+
+``f_d`` [N] is an optional horizontal force on the payload (a disturbance input: gust,
+push); it enters both equations through the generalised forces of a force applied at
+the payload, x_p = x + l sin(th). It is not in the paper; with ``f_d = 0`` the model is
+exactly (1)-(3).
+
+References
+----------
+M. Zhang et al., "Adaptive Proportional-Derivative Sliding Mode Control Law With Improved
+Transient Performance for Underactuated Overhead Crane Systems" (``shared/paper``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+from typing import NamedTuple
+
+G_STANDARD = 9.81
+"""Gravitational acceleration used by the paper [m/s^2]."""
+
+
+class PlantState(NamedTuple):
+    """Crane state vector ``[x, x_dot, theta, theta_dot]`` in SI units."""
+
+    x: float  # [m] trolley position
+    x_dot: float  # [m/s] trolley velocity
+    theta: float  # [rad] payload swing, 0 = hanging straight down
+    theta_dot: float  # [rad/s] swing rate
+
+
+REST = PlantState(0.0, 0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True, slots=True)
+class CraneParams:
+    """Physical parameters of the crane. Defaults: the paper's testbed (Section IV).
+
+    Attributes
+    ----------
+    trolley_mass : float
+        m_x [kg], > 0.
+    payload_mass : float
+        m_p [kg], > 0.
+    cable_length : float
+        l [m], > 0.
+    gravity : float
+        g [m/s^2], > 0.
+    friction_coulomb : float
+        f0rx [N], >= 0 (Coulomb level of eq. (3)).
+    friction_epsilon : float
+        epsilon [m/s], > 0 (velocity scale of the tanh in eq. (3)).
+    friction_k_rx : float
+        k_rx [N s^2/m^2] (quadratic coefficient of eq. (3); the testbed's is -0.5, so
+        the friction grows with speed).
+    """
+
+    trolley_mass: float = 7.0
+    payload_mass: float = 1.025
+    cable_length: float = 0.75
+    gravity: float = G_STANDARD
+    friction_coulomb: float = 4.4
+    friction_epsilon: float = 0.01
+    friction_k_rx: float = -0.5
+
+    def validate(self) -> str:
+        """Return the reason these parameters are invalid, or "" when they are valid."""
+        return validate_params({f.name: getattr(self, f.name) for f in fields(self)})
+
+    def checked(self) -> CraneParams:
+        """Return self, or raise ValueError with the reason if invalid."""
+        reason = self.validate()
+        if reason:
+            raise ValueError(reason)
+        return self
+
+    def with_(self, **changes: float) -> CraneParams:
+        """A validated copy with some fields changed (ValueError if invalid)."""
+        return replace(self, **changes).checked()
+
+
+PARAM_UNITS = {
+    "trolley_mass": "kg",
+    "payload_mass": "kg",
+    "cable_length": "m",
+    "gravity": "m/s^2",
+    "friction_coulomb": "N",
+    "friction_epsilon": "m/s",
+    "friction_k_rx": "N s^2/m^2",
+}
+
+_POSITIVE = ("trolley_mass", "payload_mass", "cable_length", "gravity", "friction_epsilon")
+_NON_NEGATIVE = ("friction_coulomb",)
+
+
+def validate_params(values: dict[str, float]) -> str:
+    """Check a (possibly partial) set of crane parameters by name.
+
+    Returns a reason a user can act on (``"cable_length must be > 0 m, got 0.0"``), or
+    "" when every given value is acceptable. Unknown names are reported too.
+    """
+    for name, v in values.items():
+        if name not in PARAM_UNITS:
+            return f"unknown crane parameter '{name}'"
+        unit = PARAM_UNITS[name]
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            return f"{name} must be a number [{unit}], got {v!r}"
+        if not math.isfinite(v):
+            return f"{name} must be finite [{unit}], got {v!r}"
+        if name in _POSITIVE and not v > 0.0:
+            return f"{name} must be > 0 {unit}, got {v!r}"
+        if name in _NON_NEGATIVE and v < 0.0:
+            return f"{name} must be >= 0 {unit}, got {v!r}"
+    return ""
+
+
+def friction(x_dot: float, p: CraneParams) -> float:
+    """Trolley friction f_rx [N] of eq. (3): f0rx tanh(x_dot/eps) - k_rx |x_dot| x_dot."""
+    return p.friction_coulomb * math.tanh(x_dot / p.friction_epsilon) - (
+        p.friction_k_rx * abs(x_dot) * x_dot
+    )
+
+
+def accelerations(
+    x_dot: float, theta: float, theta_dot: float, force: float, p: CraneParams, f_d: float = 0.0
+) -> tuple[float, float]:
+    """Solve eqs. (1)-(2) for (x_ddot [m/s^2], theta_ddot [rad/s^2]).
+
+    The 2x2 mass matrix M(q) of eq. (4) has det = m_p l^2 (m_x + m_p sin^2 th) > 0
+    (Property 1), so the solve never divides by zero for valid parameters.
+    """
+    mx, mp, l, g = p.trolley_mass, p.payload_mass, p.cable_length, p.gravity
+    s, c = math.sin(theta), math.cos(theta)
+    f_rx = p.friction_coulomb * math.tanh(x_dot / p.friction_epsilon) - (
+        p.friction_k_rx * abs(x_dot) * x_dot
+    )
+    b1 = force - f_rx + mp * l * theta_dot * theta_dot * s + f_d  # eq. (1) right-hand side
+    b2 = -mp * g * l * s + f_d * l * c  # eq. (2), x_ddot form (typo fixed)
+    a11, a12, a22 = mx + mp, mp * l * c, mp * l * l
+    det = a11 * a22 - a12 * a12
+    return (a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det
+
+
+def rk4_step(
+    state: PlantState, force: float, dt: float, p: CraneParams, f_d: float = 0.0
+) -> PlantState:
+    """Advance the crane by ``dt`` [s] with classical RK4, ``force`` and ``f_d`` held
+    constant over the step (zero-order hold, as a digital controller applies them)."""
+    x, v, th, w = state
+    a1, al1 = accelerations(v, th, w, force, p, f_d)
+    h = 0.5 * dt
+    v2, w2 = v + h * a1, w + h * al1
+    a2, al2 = accelerations(v2, th + h * w, w2, force, p, f_d)
+    v3, w3 = v + h * a2, w + h * al2
+    a3, al3 = accelerations(v3, th + h * w2, w3, force, p, f_d)
+    v4, w4 = v + dt * a3, w + dt * al3
+    a4, al4 = accelerations(v4, th + dt * w3, w4, force, p, f_d)
+    k = dt / 6.0
+    return PlantState(
+        x + k * (v + 2.0 * v2 + 2.0 * v3 + v4),
+        v + k * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
+        th + k * (w + 2.0 * w2 + 2.0 * w3 + w4),
+        w + k * (al1 + 2.0 * al2 + 2.0 * al3 + al4),
+    )
+
+
+def energy(state: PlantState, p: CraneParams) -> float:
+    """Mechanical energy [J]: 1/2 q_dot^T M(q) q_dot + m_p g l (1 - cos th)."""
+    _, v, th, w = state
+    mx, mp, l = p.trolley_mass, p.payload_mass, p.cable_length
+    kinetic = 0.5 * (mx + mp) * v * v + mp * l * math.cos(th) * v * w + 0.5 * mp * l * l * w * w
+    return kinetic + mp * p.gravity * l * (1.0 - math.cos(th))
+
+
+def small_angle_period(p: CraneParams) -> float:
+    """Period [s] of the free swing with a free (frictionless) trolley, small angles.
+
+    Linearising (1)-(2) with F = 0 and no friction gives
+    th'' = -g (m_x + m_p) / (l m_x) th: the pendulum 2 pi sqrt(l/g) shortened by the
+    trolley recoiling, by the factor sqrt(m_x / (m_x + m_p)).
+    """
+    return (
+        2.0
+        * math.pi
+        * math.sqrt(p.cable_length / p.gravity)
+        * math.sqrt(p.trolley_mass / (p.trolley_mass + p.payload_mass))
+    )
+
+
+# --- disturbances ------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class PayloadPulse:
+    """A horizontal force on the payload, ``force`` [N] from ``start`` to ``end`` [s].
+
+    The paper's Case 3 ("external disturbances with an amplitude of about 1 degree ...
+    between about 8 s and 9 s") is :func:`case3_disturbance`: the force that holds the
+    payload of the testbed at 1 degree, applied from 8 s to 9 s.
+    """
+
+    start: float = 8.0  # [s]
+    end: float = 9.0  # [s]
+    force: float = 0.0  # [N]
+
+    def __call__(self, t: float) -> float:
+        """Force [N] at time ``t`` [s] (steps are evaluated at their start time)."""
+        return self.force if self.start <= t < self.end else 0.0
+
+
+def case3_disturbance(p: CraneParams | None = None, degrees: float = 1.0) -> PayloadPulse:
+    """Case 3: a 1-second push that deflects the payload by about ``degrees``.
+
+    A steady horizontal force f on the payload holds it at tan(th) = f / (m_p g).
+    """
+    p = p or CraneParams()
+    return PayloadPulse(8.0, 9.0, p.payload_mass * p.gravity * math.tan(math.radians(degrees)))
+
+
+def kick(state: PlantState, delta_theta_dot: float) -> PlantState:
+    """An instantaneous kick of the payload: add ``delta_theta_dot`` [rad/s] to the swing
+    rate (an impulse on the payload, e.g. a hand push)."""
+    return state._replace(theta_dot=state.theta_dot + delta_theta_dot)
+
+
+def simulate_open_loop(
+    state: PlantState,
+    forces: list[float],
+    dt: float,
+    p: CraneParams,
+    f_d: list[float] | None = None,
+) -> list[PlantState]:
+    """States after each step for a given force sequence: [s0, s1, ..., sN]."""
+    out = [state]
+    for k, f in enumerate(forces):
+        state = rk4_step(state, f, dt, p, 0.0 if f_d is None else f_d[k])
+        out.append(state)
+    return out

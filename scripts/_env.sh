@@ -1,0 +1,20 @@
+# Sourced by every project script: the one place that fixes the ROS environment.
+# shellcheck shell=bash
+CRANE_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+export CRANE_ROOT
+# Hard rule: DDS discovery never leaves this machine.
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( ($$ % 100) + 110 ))}"
+export PYTHONUNBUFFERED=1
+export MPLBACKEND=Agg
+
+crane_activate() {
+  # Activate the venv and the colcon install space (needs scripts/setup first).
+  # shellcheck disable=SC1091
+  source "$CRANE_ROOT/.venv/bin/activate"
+  # colcon's setup scripts read unset variables; relax nounset while sourcing.
+  set +u
+  # shellcheck disable=SC1091
+  source "$CRANE_ROOT/install/setup.bash"
+  set -u
+}

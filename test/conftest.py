@@ -1,0 +1,64 @@
+"""Fixtures every test uses.
+
+Hard rule: DDS discovery stays on this machine and each test session gets its own
+domain, set here before anything imports rclpy, so it holds for in-process nodes and
+for every child process (they inherit os.environ).
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import pytest
+
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+if "CRANE_TEST_DOMAIN_ID" in os.environ:
+    os.environ["ROS_DOMAIN_ID"] = os.environ["CRANE_TEST_DOMAIN_ID"]
+else:
+    # 1..101 and 215..232 are the valid ranges for Fast DDS on Linux; keep clear of 0 and of
+    # what scripts/_env.sh picks (110..209) so a test run never joins an experiment.
+    os.environ["ROS_DOMAIN_ID"] = str(random.Random(os.getpid() ^ time.time_ns()).randint(1, 100))
+os.environ.setdefault("PYTHONUNBUFFERED", "1")
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+from helpers import NodeProcess, executable
+
+
+@pytest.fixture
+def start_node(tmp_path: Path) -> Iterator[Callable[..., NodeProcess]]:
+    """Factory: ``start_node("crane_sim", "sim", "-p", "rate:=500.0")`` starts an installed
+    executable with ``--ros-args`` and stops it (and all others started) at teardown."""
+    procs: list[NodeProcess] = []
+
+    def _start(package: str, name: str, *ros_args: str, env: dict[str, str] | None = None):
+        exe = executable(package, name)
+        if not exe.exists():
+            pytest.fail(f"{exe} is not installed (scripts/setup builds it)")
+        argv = [str(exe)]
+        if ros_args:
+            argv += ["--ros-args", *ros_args]
+        p = NodeProcess(argv, tmp_path / f"{name}-{len(procs)}.log", env)
+        procs.append(p)
+        return p
+
+    yield _start
+    for p in procs:
+        p.stop()
+
+
+@pytest.fixture
+def ros_context() -> Iterator[object]:
+    """A private, initialised rclpy context for in-process nodes in one test."""
+    import rclpy
+    from rclpy.context import Context
+
+    ctx = Context()
+    rclpy.init(context=ctx)
+    try:
+        yield ctx
+    finally:
+        ctx.try_shutdown()

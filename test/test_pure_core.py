@@ -1,0 +1,26 @@
+"""The pure core (model, laws, metrics) never imports rclpy or message packages."""
+
+import subprocess
+import sys
+
+import pytest
+
+PURE_MODULES = [
+    "crane_msgs_py",
+    "crane_msgs_py.state",
+    "crane_msgs_py.topics",
+    "crane_sim.model",
+    "crane_control.laws",
+]
+FORBIDDEN = ("rclpy", "sensor_msgs", "std_msgs", "rcl_interfaces", "diagnostic_msgs")
+
+
+@pytest.mark.parametrize("module", PURE_MODULES)
+def test_pure_module_imports_no_ros(module):
+    code = (
+        f"import sys, importlib; importlib.import_module({module!r}); "
+        f"bad = [m for m in sys.modules if m.split('.')[0] in {FORBIDDEN!r}]; "
+        "print(','.join(bad)); sys.exit(1 if bad else 0)"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, f"{module} pulls in {r.stdout.strip()} {r.stderr[-500:]}"
