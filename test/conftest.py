@@ -7,6 +7,7 @@ for every child process (they inherit os.environ).
 
 from __future__ import annotations
 
+import fcntl
 import os
 import random
 import time
@@ -19,9 +20,20 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 if "CRANE_TEST_DOMAIN_ID" in os.environ:
     os.environ["ROS_DOMAIN_ID"] = os.environ["CRANE_TEST_DOMAIN_ID"]
 else:
-    # 1..101 and 215..232 are the valid ranges for Fast DDS on Linux; keep clear of 0 and of
-    # what scripts/_env.sh picks (110..209) so a test run never joins an experiment.
-    os.environ["ROS_DOMAIN_ID"] = str(random.Random(os.getpid() ^ time.time_ns()).randint(1, 100))
+    # A domain no other test session on this machine holds (a lock file per domain, held
+    # for the whole session). 1..100 keeps clear of 0 and of what scripts/_env.sh picks
+    # (110..209), so a test run never joins an experiment.
+    _candidates = list(range(1, 101))
+    random.Random(os.getpid() ^ time.time_ns()).shuffle(_candidates)
+    for _d in _candidates:
+        _lock = open(f"/tmp/crane-test-domain-{_d}.lock", "w")
+        try:
+            fcntl.flock(_lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            _lock.close()
+            continue
+        os.environ["ROS_DOMAIN_ID"] = str(_d)
+        break
 os.environ.setdefault("PYTHONUNBUFFERED", "1")
 os.environ.setdefault("MPLBACKEND", "Agg")
 
