@@ -98,6 +98,7 @@ def joint_state_from_crane_state(state: CraneState, frame_id: str = "") -> Joint
 
 CONTROLLER_STATE_HEADER = (
     "stamp_s",
+    "seq",
     "law_id",
     "x_m",
     "x_dot_mps",
@@ -110,7 +111,9 @@ CONTROLLER_STATE_HEADER = (
 )
 """Entries every controller_state record starts with, in this order.
 
-``force_raw_n`` is the law's output before saturation, ``force_n`` the published command,
+``stamp_s`` is the stamp of the joint_states sample the step answered [s]; ``seq`` counts
+the controller's published records (0, 1, 2, ...), so a subscriber detects a lost record
+exactly. ``force_raw_n`` is the law's output before saturation, ``force_n`` the published command,
 ``saturated`` is 1.0 when they differ. The law's own record (its labels carry their units,
 e.g. ``s_mps``, ``P_hat_1_kg``) follows.
 """

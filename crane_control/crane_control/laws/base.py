@@ -75,7 +75,9 @@ class ControlLaw(ABC):
 
     Life cycle: ``law = Law(gains, plant)``; ``law.reset(state, target)`` at the start of
     a move; ``force = law.update(state, dt)`` each step; ``law.record()`` after it.
-    ``dt`` is the time since the previous update [s] (> 0; the node guarantees it).
+    ``dt`` is the time since the previous update [s], from the samples' stamps: >= 0, and
+    exactly 0 on the first update after ``reset`` and after a gap the loop will not
+    integrate (see :mod:`crane_control.loop`). Integrate with it; never divide by it.
     """
 
     name: ClassVar[str] = ""
