@@ -1,0 +1,95 @@
+"""Reading a run's log.csv, computing its metrics and drawing the paper-style figure.
+
+No rclpy: used by ``scripts/experiment`` after the nodes have stopped, and by tests.
+Plots use matplotlib's Agg backend (PNG, no screen needed).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from crane_control import metrics as _metrics
+
+
+def load_log(path: str | Path):
+    """log.csv -> pandas DataFrame (columns as the logger wrote them, SI units)."""
+    import pandas as pd
+
+    return pd.read_csv(path)
+
+
+def run_metrics(df, target: float | None = None) -> dict[str, float]:
+    """The metrics of :mod:`crane_control.metrics` for a logged run."""
+    if target is None:
+        target = float(df["target_m"].iloc[-1])
+    return _metrics.compute_metrics(
+        t=df["time_s"].to_numpy(float),
+        x=df["x_m"].to_numpy(float),
+        x_dot=df["x_dot_mps"].to_numpy(float),
+        theta=df["theta_rad"].to_numpy(float),
+        force=df["force_n"].to_numpy(float),
+        target=target,
+    )
+
+
+def write_metrics(m: dict[str, float], path: str | Path) -> None:
+    """metrics.json; non-finite values (e.g. a run that never settles) become null."""
+    clean = {k: (float(v) if math.isfinite(float(v)) else None) for k, v in m.items()}
+    Path(path).write_text(json.dumps(clean, indent=2) + "\n")
+
+
+def plot_run(df, path: str | Path, title: str = "") -> None:
+    """x, θ [deg], F and (if the law logs them) the estimates P̂ against time, like the
+    paper's Figs. 3-9."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = df["time_s"].to_numpy(float)
+    est = [c for c in df.columns if c.startswith("P_hat")]
+    rows = 4 if est else 3
+    fig, ax = plt.subplots(rows, 1, sharex=True, figsize=(8, 2.2 * rows), layout="constrained")
+    target = df["target_m"].to_numpy(float)
+    ax[0].plot(t, df["x_m"], label="x")
+    ax[0].plot(t, target, "k--", lw=0.8, label="$p_d$")
+    ax[0].set_ylabel("x [m]")
+    ax[0].legend(loc="lower right")
+    ax[1].plot(t, np.degrees(df["theta_rad"].to_numpy(float)))
+    ax[1].set_ylabel("θ [deg]")
+    ax[2].plot(t, df["force_n"])
+    ax[2].set_ylabel("F [N]")
+    if est:
+        for c in est:
+            ax[3].plot(t, df[c], label=c.replace("P_hat_", "P̂").replace("_", " [", 1) + "]")
+        ax[3].set_ylabel("estimates")
+        ax[3].legend(loc="best", fontsize="small")
+    ax[-1].set_xlabel("t [s]")
+    for a in ax:
+        a.grid(True, alpha=0.3)
+    if title:
+        fig.suptitle(title)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def summary_lines(m: dict[str, float]) -> list[str]:
+    """A short printed summary of the metrics (degrees in print, as the README says)."""
+
+    def f(key: str, fmt: str) -> str:
+        v = m.get(key)
+        return "n/a" if v is None or not math.isfinite(v) else format(v, fmt)
+
+    return [
+        f"settling time (2 %)   {f('settling_time_s', '.2f')} s",
+        f"overshoot             {f('overshoot_m', '.4f')} m",
+        f"final error           {f('final_error_m', '+.4f')} m",
+        f"max swing             {f('max_swing_deg', '.2f')} deg",
+        f"residual swing        {f('residual_swing_deg', '.3f')} deg",
+        f"peak |F|              {f('peak_force_n', '.1f')} N",
+        f"effort ∫F² dt         {f('effort_n2s', '.0f')} N² s",
+    ]

@@ -1,0 +1,63 @@
+"""Bring up the paper's experiment: simulator, controller and CSV logger.
+
+    ros2 launch crane_control experiment.launch.py law:=lqr case:=heavy_payload
+
+The same three executables, parameter files and parameters that ``scripts/experiment``
+starts as processes (that script is what runs where ``ros2 launch`` is not installed).
+"""
+
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument
+from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, PythonExpression
+from launch_ros.actions import Node
+from launch_ros.substitutions import FindPackageShare
+
+CASE_FILES = {
+    "nominal": "testbed.yaml",
+    "heavy_payload": "case1_heavy_payload.yaml",
+    "short_cable": "case2_short_cable.yaml",
+    "disturbance": "case3_disturbance.yaml",
+}
+
+
+def generate_launch_description() -> LaunchDescription:
+    params = PathJoinSubstitution([FindPackageShare("crane_control"), "params"])
+    law = LaunchConfiguration("law")
+    case = LaunchConfiguration("case")
+    case_file = PythonExpression([repr(CASE_FILES), "['", case, "']"])
+    return LaunchDescription(
+        [
+            DeclareLaunchArgument("law", default_value="apdsmc", description="control law"),
+            DeclareLaunchArgument(
+                "case", default_value="nominal", description="|".join(CASE_FILES)
+            ),
+            DeclareLaunchArgument(
+                "output_dir", default_value="runs/launch", description="logger run folder"
+            ),
+            Node(
+                package="crane_control",
+                executable="logger",
+                name="crane_logger",
+                parameters=[{"output_dir": LaunchConfiguration("output_dir")}],
+            ),
+            Node(
+                package="crane_control",
+                executable="controller",
+                name="crane_controller",
+                parameters=[
+                    PathJoinSubstitution([params, "testbed.yaml"]),
+                    PathJoinSubstitution([params, "table1.yaml"]),
+                    {"law": law},
+                ],
+            ),
+            Node(
+                package="crane_sim",
+                executable="sim",
+                name="crane_sim",
+                parameters=[
+                    PathJoinSubstitution([params, "testbed.yaml"]),
+                    PathJoinSubstitution([params, case_file]),
+                ],
+            ),
+        ]
+    )

@@ -1,0 +1,257 @@
+"""The main job: the paper's experiment on the simulated testbed, one run folder out.
+
+Started by ``scripts/experiment`` (which sets up and fixes the ROS environment). Runs the
+simulator, the controller and the logger as three processes, exactly what ``ros2 run``
+would start, waits ``--duration`` seconds, stops them with SIGINT (as ``ros2 launch``
+does), then writes metrics.json and plot.png beside the logger's files.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+INSTALL = ROOT / "install"
+PARAMS = ROOT / "params"
+CASES = {
+    "nominal": None,
+    "heavy_payload": "case1_heavy_payload.yaml",
+    "short_cable": "case2_short_cable.yaml",
+    "disturbance": "case3_disturbance.yaml",
+}
+LAWS = ("apdsmc", "lqr", "ecc", "smc", "pd")
+RATE_HZ = 1000.0
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    p = argparse.ArgumentParser(
+        prog="scripts/experiment",
+        description="Run the paper's experiment on the simulated testbed: simulator, "
+        "controller and CSV logger as separate ROS 2 processes.",
+    )
+    p.add_argument("--law", choices=LAWS, default="apdsmc", help="control law (apdsmc)")
+    p.add_argument("--case", choices=tuple(CASES), default="nominal", help="paper case")
+    p.add_argument("--duration", type=float, default=20.0, help="run length [s] (20)")
+    p.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="simulator waits for each force (sim time, load-independent results)",
+    )
+    p.add_argument(
+        "--params", type=Path, action="append", default=[], help="extra ROS params file(s)"
+    )
+    p.add_argument("--out", type=Path, help="run folder (default runs/<date-time>-<law>-<case>)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    a = p.parse_args(argv)
+    if not (0.0 < a.duration <= 3600.0):
+        p.error(f"--duration must be in (0, 3600] s, got {a.duration}")
+    for f in a.params:
+        if not f.is_file():
+            p.error(f"--params {f}: no such file")
+    return a
+
+
+def exe(package: str, name: str) -> str:
+    path = INSTALL / package / "lib" / package / name
+    if not path.exists():
+        sys.exit(f"error: {path} is not installed; run scripts/setup")
+    return str(path)
+
+
+class Proc:
+    """A node process with its own process group and a log file in the run folder."""
+
+    def __init__(self, name: str, argv: list[str], log: Path) -> None:
+        self.name = name
+        self.log = log
+        self._fh = open(log, "wb")
+        self.p = subprocess.Popen(
+            argv,
+            stdout=self._fh,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+
+    def alive(self) -> bool:
+        return self.p.poll() is None
+
+    def stop(self, timeout: float = 5.0) -> int:
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            if self.p.poll() is not None:
+                break
+            os.killpg(self.p.pid, sig)
+            try:
+                self.p.wait(timeout)
+                break
+            except subprocess.TimeoutExpired:
+                print(f"  {self.name} did not stop on {sig.name}", file=sys.stderr)
+        rc = self.p.wait()
+        self._fh.close()
+        return rc
+
+    def tail(self, n: int = 15) -> str:
+        self._fh.flush()
+        return "\n".join(self.log.read_text(errors="replace").splitlines()[-n:])
+
+
+def last_csv_row(path: Path) -> dict[str, str] | None:
+    """Header and last complete line of a growing CSV, cheaply (reads the tail only)."""
+    try:
+        with open(path, "rb") as f:
+            header = f.readline().decode().strip().split(",")
+            f.seek(0, os.SEEK_END)
+            size = f.tell()
+            f.seek(max(0, size - 4096))
+            lines = f.read().decode(errors="replace").split("\n")
+    except OSError:
+        return None
+    full = [ln for ln in lines[:-1] if ln and not ln.startswith(header[0])]
+    if not full:
+        return None
+    vals = full[-1].split(",")
+    return dict(zip(header, vals, strict=False)) if len(vals) == len(header) else None
+
+
+def progress(run: Path, t_wall: float, duration: float) -> str:
+    row = last_csv_row(run / "log.csv")
+    if row is None:
+        return f"  {t_wall:5.1f} s  waiting for the first control step"
+    import math
+
+    return (
+        f"  {t_wall:5.1f}/{duration:.0f} s  t={float(row['time_s']):6.2f} s  "
+        f"x={float(row['x_m']):+.3f} m  θ={math.degrees(float(row['theta_rad'])):+6.2f}°  "
+        f"F={float(row['force_n']):+6.1f} N"
+    )
+
+
+def main(argv: list[str]) -> int:
+    a = parse_args(argv)
+    stamp = dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    run = a.out or ROOT / "runs" / f"{stamp}-{a.law}-{a.case}"
+    if run.exists():
+        print(f"error: {run} exists; choose another --out (runs are never overwritten)")
+        return 2
+    run.parent.mkdir(parents=True, exist_ok=True)
+    node_logs = run.parent / f".{run.name}.nodes"
+    node_logs.mkdir(exist_ok=True)
+
+    common = [str(PARAMS / "testbed.yaml")]
+    case = [str(PARAMS / CASES[a.case])] if CASES[a.case] else []
+    user = [str(f.resolve()) for f in a.params]
+
+    def params_args(files: list[str]) -> list[str]:
+        out: list[str] = []
+        for f in files:
+            out += ["--params-file", f]
+        return out
+
+    steps = round(a.duration * RATE_HZ)
+    mode = "lockstep" if a.lockstep else "realtime"
+    print(
+        f"experiment: law={a.law} case={a.case} duration={a.duration:g} s mode={mode}\n"
+        f"  run folder {run}\n  ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID')} "
+        f"ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE')}"
+    )
+    procs: list[Proc] = []
+    rcs: dict[str, int] = {}
+    try:
+        # Logger and controller first, the plant last, so sim time ~ log time and the
+        # first samples already find a controller.
+        logger = Proc(
+            "logger",
+            [exe("crane_control", "logger"), "--ros-args", "-p", f"output_dir:={run}"],
+            node_logs / "logger.log",
+        )
+        procs.append(logger)
+        controller = Proc(
+            "controller",
+            [
+                exe("crane_control", "controller"),
+                "--ros-args",
+                *params_args([*common, str(PARAMS / "table1.yaml"), *user]),
+                "-p",
+                f"law:={a.law}",
+            ],
+            node_logs / "controller.log",
+        )
+        procs.append(controller)
+        sim_extra = ["-p", f"mode:={mode}"]
+        if a.lockstep:
+            sim_extra += ["-p", f"lockstep_steps:={steps}"]
+        sim = Proc(
+            "sim",
+            [
+                exe("crane_sim", "sim"),
+                "--ros-args",
+                *params_args([*common, *case, *user]),
+                *sim_extra,
+            ],
+            node_logs / "sim.log",
+        )
+        procs.append(sim)
+
+        t0 = time.monotonic()
+        next_print = 1.0
+        while True:
+            el = time.monotonic() - t0
+            for p in procs:
+                if not p.alive() and not (a.lockstep and p is sim):
+                    print(f"error: {p.name} exited early (status {p.p.returncode}):")
+                    print(p.tail())
+                    return 1
+            if a.lockstep:
+                if not sim.alive():
+                    break
+                if el > 60.0 + 20.0 * a.duration:
+                    print("error: lock-step run did not finish in time")
+                    return 1
+            elif el >= a.duration:
+                break
+            if not a.quiet and el >= next_print:
+                print(progress(run, el, a.duration), flush=True)
+                next_print += 1.0
+            time.sleep(0.05)
+    except KeyboardInterrupt:
+        print("\ninterrupted: stopping the nodes (the log stays complete)")
+    finally:
+        # Stop in reverse start order (sim, controller, logger) so the logger records
+        # every last step.
+        rcs = {p.name: p.stop() for p in reversed(procs)}
+    bad = {k: v for k, v in rcs.items() if v not in (0, -signal.SIGINT)}
+    if bad:
+        print(f"warning: exit status {bad}; node logs in {node_logs}")
+    for f in node_logs.iterdir():
+        f.rename(run / f"node-{f.name}")
+    node_logs.rmdir()
+
+    log = run / "log.csv"
+    if not log.exists():
+        print(f"error: no {log}")
+        return 1
+    from crane_control.report import load_log, plot_run, run_metrics, summary_lines, write_metrics
+
+    df = load_log(log)
+    if len(df) < 2:
+        print(f"error: {log} has {len(df)} rows")
+        return 1
+    m = run_metrics(df)
+    write_metrics(m, run / "metrics.json")
+    plot_run(df, run / "plot.png", title=f"{a.law} — {a.case} ({mode})")
+    print(f"\n{len(df)} control steps logged over {df['time_s'].iloc[-1]:.3f} s; metrics:")
+    for line in summary_lines(m):
+        print("  " + line)
+    print(f"files: {', '.join(sorted(p.name for p in run.iterdir()))}\n  in {run}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
