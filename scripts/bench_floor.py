@@ -65,7 +65,9 @@ class Ping(Node):
         self.rtt_ns: list[int] = []
         self.missed = 0
         self.start_ns = 0
-        self.timer = self.create_timer(period_s / int(os.environ.get("BENCH_TIMER_DIV", "4")), self.tick)
+        self.timer = self.create_timer(
+            period_s / int(os.environ.get("BENCH_TIMER_DIV", "4")), self.tick
+        )
         self.finished = False
 
     def tick(self) -> None:

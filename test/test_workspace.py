@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 import pytest
+
 from helpers import INSTALL, ROOT
 
 PACKAGES = ("crane_msgs_py", "crane_sim", "crane_control")
