@@ -10,7 +10,9 @@ PURE_MODULES = [
     "crane_msgs_py.state",
     "crane_msgs_py.topics",
     "crane_sim.model",
+    "crane_sim.plant",
     "crane_control.laws",
+    "crane_control.csvlog",
 ]
 FORBIDDEN = ("rclpy", "sensor_msgs", "std_msgs", "rcl_interfaces", "diagnostic_msgs")
 

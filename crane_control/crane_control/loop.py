@@ -9,48 +9,106 @@ What it guarantees, per sample:
 * dt comes from the samples' stamps (integer nanoseconds, so no precision is lost on
   epoch-sized wall-clock stamps), never from the time a callback ran;
 * a zero stamp (an unset header), a duplicate, an out-of-order or an old stamp is dropped
-  and counted, and produces no command (``step`` returns None);
+  and counted, and produces no command (``step`` returns None), so dt is never <= 0;
+* a run of ``resync_after`` consecutive stamps older than the last accepted one is not a
+  glitch but a new time base (the plant was restarted, a bag replays from its start): the
+  sample that completes the run is accepted and starts a new move, so one bogus stamp
+  from the future cannot silence the controller for good;
 * a gap longer than ``max_gap`` [s] (the plant stopped, then resumed) is not integrated:
   the step after it uses dt = 0, so integrators and estimates do not wind up over the gap;
   a shorter gap (a few late samples, then a burst) is integrated with its true dt;
-* the first sample of a run starts the move (``law.reset``) and uses dt = 0;
-* a non-finite law output becomes 0 N (counted), and every force is clamped to
-  +-``max_force`` (counted, with the episode flagged so the node reports it once).
+* the first sample of a run (and the first after :meth:`ControlLoop.restart`) starts the
+  move (``law.reset``) and uses dt = 0;
+* a non-finite law output, or an exception raised by the law, becomes 0 N (counted,
+  episode flagged) and the law restarts from the next sample, since its internal state
+  can no longer be trusted;
+* every force is clamped to +-``max_force`` (counted, with the episode flagged so the
+  node reports it once, not once per sample).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from crane_control.laws.base import ControlLaw
 from crane_sim.model import PlantState
 
+DEFAULT_MAX_FORCE = 100.0
+"""Default saturation |F| [N]."""
+
+DEFAULT_MAX_GAP = 0.02
+"""Default longest sample gap that is still integrated [s] (20 periods at 1 kHz)."""
+
+DEFAULT_RESYNC_AFTER = 20
+"""Consecutive old stamps after which the loop accepts a new time base."""
+
+LOOP_SETTINGS = {
+    # name: (unit, upper bound) -- each must be finite, > 0 and <= the bound
+    "max_force": ("N", 1e5),
+    "max_gap": ("s", 10.0),
+}
+
+
+def validate_loop_setting(name: str, value: object) -> str:
+    """Reason ``value`` is unacceptable for the loop setting ``name``, or ""."""
+    unit, hi = LOOP_SETTINGS[name]
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return f"{name} must be a number [{unit}], got {value!r}"
+    if not math.isfinite(value):
+        return f"{name} must be finite [{unit}], got {value!r}"
+    if not 0.0 < value <= hi:
+        return f"{name} must be > 0 and <= {hi:g} {unit}, got {value!r}"
+    return ""
+
 
 @dataclass(slots=True)
 class LoopCounters:
-    """What the loop dropped or changed, for /diagnostics and the log."""
+    """What the loop dropped or changed, for /diagnostics and the log (since start)."""
 
     steps: int = 0  # commands produced
-    zero_stamps: int = 0
-    stale_stamps: int = 0  # duplicate, out-of-order or older than the last sample
+    zero_stamps: int = 0  # stamp 0: an unset header
+    duplicate_stamps: int = 0  # equal to the last accepted stamp
+    old_stamps: int = 0  # out of order: older than the last accepted stamp
+    clock_resets: int = 0  # accepted new time bases (see resync_after)
     gaps: int = 0  # resumes after a gap > max_gap (not integrated)
-    nonfinite_forces: int = 0  # law outputs replaced by 0 N
+    nonfinite_forces: int = 0  # law outputs (or law errors) replaced by 0 N
+    nonfinite_episodes: int = 0  # runs of consecutive non-finite outputs
+    law_errors: int = 0  # exceptions raised by the law (included in nonfinite_forces)
     saturated_steps: int = 0
     saturation_episodes: int = 0  # runs of consecutive saturated steps
+    restarts: int = 0  # moves started (first sample, restart(), clock reset, law error)
+
+    @property
+    def dropped(self) -> int:
+        """Samples that produced no command because of their stamp."""
+        return self.zero_stamps + self.duplicate_stamps + self.old_stamps
 
 
-@dataclass(slots=True)
 class StepResult:
-    force: float  # [N] command to publish (finite, clamped)
-    force_raw: float  # [N] law output before the clamp (nan if it was not finite)
-    saturated: bool
-    dt: float  # [s] the dt the law integrated with
-    new_saturation_episode: bool = False
-    nonfinite: bool = False
+    """The outcome of one accepted sample. :meth:`ControlLoop.step` returns the same
+    object every time (no allocation per step): read it before the next step."""
+
+    __slots__ = (
+        "dt",
+        "force",
+        "force_raw",
+        "new_nonfinite_episode",
+        "new_saturation_episode",
+        "nonfinite",
+        "saturated",
+    )
+
+    def __init__(self) -> None:
+        self.force = 0.0  # [N] command to publish (finite, clamped)
+        self.force_raw = 0.0  # [N] law output before the clamp (nan if not finite)
+        self.saturated = False  # the clamp changed the force
+        self.dt = 0.0  # [s] the dt the law integrated with
+        self.new_saturation_episode = False  # first saturated step after unsaturated ones
+        self.nonfinite = False  # the law's output was replaced by 0 N
+        self.new_nonfinite_episode = False
 
 
-@dataclass
 class ControlLoop:
     """Turns validated samples into forces with ``law``.
 
@@ -63,33 +121,75 @@ class ControlLoop:
     max_force : float
         Saturation |F| <= max_force [N], > 0.
     max_gap : float
-        Longest sample gap [s] that is still integrated (default 20 ms, 20 periods).
+        Longest sample gap [s] that is still integrated, > 0.
+    resync_after : int
+        Consecutive old stamps after which a new time base is accepted, >= 1.
+    catch_law_errors : bool
+        Turn an exception raised by the law into 0 N (the node: a law bug must not stop the
+        controller). ``simulate`` passes False so a law bug shows as a traceback.
+
+    Attributes
+    ----------
+    counters : LoopCounters
+    last_error : str
+        The last exception the law raised, as text ("" if none).
     """
 
-    law: ControlLaw
-    target: float = 0.6
-    max_force: float = 100.0
-    max_gap: float = 0.02
-    counters: LoopCounters = field(default_factory=LoopCounters)
-    last_stamp_ns: int | None = None
-    last_state: PlantState | None = None
-    last_force: float = 0.0
-    _saturating: bool = False
-    _restart: bool = True
+    def __init__(
+        self,
+        law: ControlLaw,
+        target: float = 0.6,
+        max_force: float = DEFAULT_MAX_FORCE,
+        max_gap: float = DEFAULT_MAX_GAP,
+        resync_after: int = DEFAULT_RESYNC_AFTER,
+        catch_law_errors: bool = True,
+    ) -> None:
+        for name, value in (("max_force", max_force), ("max_gap", max_gap)):
+            reason = validate_loop_setting(name, value)
+            if reason:
+                raise ValueError(reason)
+        if not math.isfinite(target):
+            raise ValueError(f"target must be finite [m], got {target!r}")
+        if isinstance(resync_after, bool) or not isinstance(resync_after, int) or resync_after < 1:
+            raise ValueError(f"resync_after must be an integer >= 1, got {resync_after!r}")
+        self.law = law
+        self.target = float(target)  # p_d [m]
+        self.max_force = float(max_force)  # [N]
+        self.max_gap = float(max_gap)  # [s]
+        self.resync_after = resync_after
+        self.catch_law_errors = catch_law_errors
+        self.counters = LoopCounters()
+        self.last_stamp_ns: int | None = None  # [ns] last accepted stamp
+        self.last_state: PlantState | None = None
+        self.last_force = 0.0  # [N] last command produced
+        self.last_error = ""
+        self._result = StepResult()
+        self._restart = True
+        self._backward = 0  # consecutive old stamps
+        self._saturating = False
+        self._nonfinite = False
 
     def step(self, state: PlantState, stamp_ns: int) -> StepResult | None:
-        """One sample in, one command out (or None for a dropped sample)."""
+        """One validated sample in (its stamp in integer nanoseconds), one command out, or
+        None for a sample dropped because of its stamp."""
         c = self.counters
         if stamp_ns <= 0:
             c.zero_stamps += 1
             return None
         last = self.last_stamp_ns
+        restart = self._restart or last is None
         if last is not None and stamp_ns <= last:
-            c.stale_stamps += 1
-            return None
-        if self._restart or last is None:
-            self.law.reset(state, self.target)
-            self._restart = False
+            if stamp_ns == last:
+                c.duplicate_stamps += 1
+                return None
+            c.old_stamps += 1
+            self._backward += 1
+            if self._backward < self.resync_after:
+                return None
+            c.clock_resets += 1
+            restart = True
+        self._backward = 0
+        if restart:
             dt = 0.0
         else:
             dt = (stamp_ns - last) * 1e-9
@@ -98,43 +198,103 @@ class ControlLoop:
                 dt = 0.0
         self.last_stamp_ns = stamp_ns
         self.last_state = state
-
-        raw = self.law.update(state, dt)
-        nonfinite = not math.isfinite(raw)
-        if nonfinite:
-            c.nonfinite_forces += 1
-            force = 0.0
+        law = self.law
+        if self.catch_law_errors:
+            try:
+                if restart:
+                    self._start(state)
+                raw = float(law.update(state, dt))
+            except Exception as e:  # a law bug: command zero, count it, start afresh
+                c.law_errors += 1
+                self.last_error = f"{type(e).__name__} in law '{law.name}': {e}"
+                raw = math.nan
         else:
-            m = self.max_force
-            force = m if raw > m else (-m if raw < -m else raw)
-        saturated = force != raw and not nonfinite
-        new_episode = False
+            if restart:
+                self._start(state)
+            raw = float(law.update(state, dt))
+
+        r = self._result
+        r.dt = dt
+        r.force_raw = raw
+        m = self.max_force
+        if raw - raw != 0.0:  # nan or +-inf (cheaper than math.isfinite on the hot path)
+            c.nonfinite_forces += 1
+            r.nonfinite = True
+            r.new_nonfinite_episode = not self._nonfinite
+            if r.new_nonfinite_episode:
+                c.nonfinite_episodes += 1
+            self._nonfinite = True
+            self._restart = True  # the law's state is suspect: reset it on the next sample
+            force = 0.0
+            saturated = False
+        else:
+            r.nonfinite = r.new_nonfinite_episode = False
+            self._nonfinite = False
+            if raw > m:
+                force, saturated = m, True
+            elif raw < -m:
+                force, saturated = -m, True
+            else:
+                force, saturated = raw, False
+        r.force = force
+        r.saturated = saturated
         if saturated:
             c.saturated_steps += 1
-            if not self._saturating:
+            r.new_saturation_episode = not self._saturating
+            if r.new_saturation_episode:
                 c.saturation_episodes += 1
-                new_episode = True
+        else:
+            r.new_saturation_episode = False
         self._saturating = saturated
         c.steps += 1
         self.last_force = force
-        return StepResult(force, raw, saturated, dt, new_episode, nonfinite)
+        return r
+
+    def _start(self, state: PlantState) -> None:
+        self.counters.restarts += 1
+        self._restart = False
+        self.law.reset(state, self.target)
 
     # --- run-time changes (all take effect on the next step) ---------------------------
 
+    @property
+    def running(self) -> bool:
+        """A move is in progress (a sample was accepted since the last restart)."""
+        return self.last_state is not None and not self._restart
+
+    @property
+    def saturating(self) -> bool:
+        """The last command was clamped (a saturation episode is in progress)."""
+        return self._saturating
+
     def set_target(self, target: float) -> None:
-        """A new p_d starts a new move from the last state (the law decides what that
+        """A new p_d [m] starts a new move from the last state (the law decides what that
         means for its integrators; see each law's ``set_target``)."""
-        self.target = target
-        if self.last_state is not None and not self._restart:
-            self.law.set_target(self.last_state, target)
+        if not math.isfinite(target):
+            raise ValueError(f"target must be finite [m], got {target!r}")
+        self.target = float(target)
+        if self.running:
+            self._guarded(self.law.set_target, self.last_state, self.target)
 
     def switch_law(self, law: ControlLaw) -> None:
         """Hand over to ``law`` at the last state; the new law's ``switch_in`` decides how
-        bumpless the transfer is."""
-        if self.last_state is not None and not self._restart:
-            law.switch_in(self.last_state, self.target, self.last_force)
+        bumpless the transfer is. Before the first sample the new law simply starts with
+        it. Saturation applies to the new law's output as to any other."""
         self.law = law
+        if self.running:
+            self._guarded(law.switch_in, self.last_state, self.target, self.last_force)
 
     def restart(self) -> None:
         """Clear integrators and estimates: the next sample starts a new move (dt = 0)."""
         self._restart = True
+
+    def _guarded(self, fn, *args) -> None:
+        if not self.catch_law_errors:
+            fn(*args)
+            return
+        try:
+            fn(*args)
+        except Exception as e:  # the law could not take over: start it afresh instead
+            self.counters.law_errors += 1
+            self.last_error = f"{type(e).__name__} in law '{self.law.name}': {e}"
+            self._restart = True

@@ -3,22 +3,28 @@
 Sample k is stamped ``t0 + k dt`` in integer nanoseconds, the law sees it through
 :class:`~crane_control.loop.ControlLoop`, and the force it returns is held over the RK4 step
 from k to k+1 — exactly the lock-step exchange of the simulator and controller nodes, so a
-lock-step ROS run reproduces these numbers.
+lock-step ROS run reproduces these numbers (the node tests check that to 1e-12).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from crane_control.laws.base import ControlLaw
-from crane_control.loop import ControlLoop
+from crane_control.loop import DEFAULT_MAX_FORCE, ControlLoop, LoopCounters
 from crane_sim.model import REST, CraneParams, PlantState, rk4_step
 
 LOCKSTEP_T0 = 1.0
 """Stamp of the first sample [s]. Not 0: a zero stamp means "unset header" to receivers."""
+
+
+def lockstep_stamp_ns(k: int, dt: float, t0: float = LOCKSTEP_T0) -> int:
+    """Stamp of sample ``k`` [ns]: ``t0 + k dt`` computed in integer nanoseconds, so every
+    party of a lock-step run (simulator, controller, tests) gets the same integer."""
+    return round(t0 * 1e9) + k * round(dt * 1e9)
 
 
 @dataclass
@@ -32,8 +38,10 @@ class Trajectory:
     theta_dot: np.ndarray  # [rad/s]
     force: np.ndarray  # [N] command computed from sample k (applied from k to k+1)
     record: dict[str, np.ndarray]  # the law's internal record after each update
-    target: float  # [m]
-    law: str
+    target: float  # [m] p_d at the end of the run
+    law: str  # name of the law at the end of the run
+    counters: LoopCounters = field(default_factory=LoopCounters)  # the loop's counts
+    force_raw: np.ndarray | None = None  # [N] law output before saturation
 
 
 def simulate(
@@ -43,28 +51,56 @@ def simulate(
     dt: float = 1e-3,
     start: PlantState = REST,
     target: float = 0.6,
-    max_force: float = 100.0,
+    max_force: float = DEFAULT_MAX_FORCE,
     payload_force: Callable[[float], float] | None = None,
     t0: float = LOCKSTEP_T0,
+    before_step: Callable[[int, ControlLoop], None] | None = None,
 ) -> Trajectory:
     """Run ``law`` against the model for ``duration`` [s].
 
-    ``payload_force(t)`` is an optional horizontal disturbance on the payload [N], ``t``
-    in seconds since the start (Case 3: :func:`crane_sim.model.case3_disturbance`).
+    Parameters
+    ----------
+    law : ControlLaw
+        The law to run (it is reset by the first sample).
+    plant : CraneParams, optional
+        The simulated crane (default: the testbed). The law keeps its own nominal plant.
+    duration, dt : float
+        Run length and sample period [s].
+    start : PlantState
+        Initial state.
+    target : float
+        p_d [m].
+    max_force : float
+        Saturation [N].
+    payload_force : callable, optional
+        ``payload_force(t)``: a horizontal disturbance on the payload [N], ``t`` in
+        seconds since the start (Case 3: :func:`crane_sim.model.case3_disturbance`).
+    t0 : float
+        Stamp of the first sample [s].
+    before_step : callable, optional
+        ``before_step(k, loop)`` runs before sample k is handed to the loop: change the
+        target (``loop.set_target``), switch the law or restart there, as a parameter
+        set between two lock-step samples does in the node.
+
+    A law that raises propagates its exception (``catch_law_errors=False``), so a law bug
+    is a traceback here, not a silent 0 N. If ``before_step`` switches the law, ``record``
+    holds NaN for the samples whose law has other labels than the first one.
     """
     plant = plant if plant is not None else CraneParams()
     n = round(duration / dt)
-    dt_ns = round(dt * 1e9)
-    t0_ns = round(t0 * 1e9)
-    loop = ControlLoop(law, target=target, max_force=max_force)
-    xs = np.empty((n + 1, 5))
-    rec = np.full((n + 1, len(law.labels)), np.nan)
+    loop = ControlLoop(law, target=target, max_force=max_force, catch_law_errors=False)
+    xs = np.empty((n + 1, 6))
+    labels = law.labels
+    rec = np.full((n + 1, len(labels)), np.nan)
     s = start
     for k in range(n + 1):
-        r = loop.step(s, t0_ns + k * dt_ns)
-        f = r.force if r is not None else 0.0
-        xs[k] = (s.x, s.x_dot, s.theta, s.theta_dot, f)
-        rec[k] = law.record()
+        if before_step is not None:
+            before_step(k, loop)
+        r = loop.step(s, lockstep_stamp_ns(k, dt, t0))
+        f, f_raw = (r.force, r.force_raw) if r is not None else (0.0, 0.0)
+        xs[k] = (s.x, s.x_dot, s.theta, s.theta_dot, f, f_raw)
+        if loop.law.labels == labels:
+            rec[k] = loop.law.record()
         if k < n:
             f_d = payload_force(k * dt) if payload_force is not None else 0.0
             s = rk4_step(s, f, dt, plant, f_d)
@@ -75,7 +111,9 @@ def simulate(
         theta=xs[:, 2],
         theta_dot=xs[:, 3],
         force=xs[:, 4],
-        record={lab: rec[:, i] for i, lab in enumerate(law.labels)},
-        target=target,
-        law=law.name,
+        record={lab: rec[:, i] for i, lab in enumerate(labels)},
+        target=loop.target,
+        law=loop.law.name,
+        counters=loop.counters,
+        force_raw=xs[:, 5],
     )

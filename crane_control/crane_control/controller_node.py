@@ -1,0 +1,680 @@
+"""The controller node ``crane_controller``: one force per plant sample, tunable live.
+
+Subscribes ``joint_states`` (sensor_msgs/JointState), publishes ``force_command``
+(std_msgs/Float64, N) and ``controller_state`` (std_msgs/Float64MultiArray, one labelled
+record per control step) and ``/diagnostics`` (~1 Hz, and at once when a fault episode
+starts). The control math is in :class:`~crane_control.loop.ControlLoop` and the laws of
+:data:`~crane_control.laws.LAWS`; this node translates messages into plain values, calls
+the loop, and publishes. See ``docs/controller.md`` for the parameters and behaviours.
+
+Executables: ``controller`` (:func:`main`, law from the ``law`` parameter) and ``apdsmc``
+(:func:`main_apdsmc`, the same node with ``law`` defaulting to ``apdsmc``).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Mapping, Sequence
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64, Float64MultiArray
+from std_srvs.srv import Trigger
+
+from crane_control.laws import LAWS
+from crane_control.laws.base import ControlLaw, GainSpec
+from crane_control.loop import DEFAULT_MAX_FORCE, DEFAULT_MAX_GAP, ControlLoop
+from crane_control.loop import validate_loop_setting as _validate_loop_setting
+from crane_msgs_py.convert import (
+    CONTROLLER_STATE_HEADER,
+    ControllerStateWriter,
+    check_labels,
+    crane_state_from_joint_state,
+)
+from crane_msgs_py.params import (
+    LiveParameters,
+    float_array_descriptor,
+    float_descriptor,
+    string_descriptor,
+)
+from crane_msgs_py.qos import CONTROL_QOS, DIAGNOSTICS_QOS
+from crane_msgs_py.runtime import StartupError, run_nodes
+from crane_msgs_py.topics import (
+    CONTROLLER_STATE,
+    DIAGNOSTICS,
+    FORCE_COMMAND,
+    JOINT_STATES,
+    LAW_IDS,
+)
+from crane_sim.model import PARAM_UNITS, CraneParams, PlantState, validate_params
+
+NODE_NAME = "crane_controller"
+DEFAULT_LAW = "apdsmc"
+"""The paper's controller; ``main_apdsmc`` pins it independently of this constant."""
+DEFAULT_TARGET = 0.6
+"""p_d of the paper's experiment [m]."""
+DEFAULT_STALE_TIMEOUT = 0.01
+"""No sample for this long [s] is reported as stale input (10 periods at 1 kHz)."""
+TARGET_LIMIT = 10.0
+"""|target_position| <= this [m]; the real bound is the rail, which the node cannot know."""
+STALE_TIMEOUT_MAX = 10.0
+DIAGNOSTICS_PERIOD = 1.0
+"""[s] between the regular /diagnostics messages."""
+URGENT_DIAGNOSTICS_MIN_INTERVAL = 0.1
+"""[s] at least between two extra /diagnostics messages sent because an episode began."""
+LOG_THROTTLE = 1.0
+"""[s] at least between two log lines of one kind of fault."""
+SHUTDOWN_ACK_TIMEOUT = 0.3
+"""[s] the last zero-force command waits for reliable subscribers to acknowledge it."""
+
+PLANT_PREFIX = "plant."
+PLANT_DESCRIPTIONS = {
+    # field: (description, slider lo, slider hi); validity itself is validate_params'
+    "trolley_mass": ("nominal trolley mass m_x", 0.0, 1000.0),
+    "payload_mass": ("nominal payload mass m_p", 0.0, 1000.0),
+    "cable_length": ("nominal cable length l", 0.0, 20.0),
+    "gravity": ("gravitational acceleration g", 0.0, 20.0),
+    "friction_coulomb": ("nominal Coulomb friction level f0rx of eq. (3)", 0.0, 1000.0),
+    "friction_epsilon": ("velocity scale epsilon of the friction tanh, eq. (3)", 0.0, 10.0),
+    "friction_k_rx": ("quadratic friction coefficient k_rx of eq. (3)", -1000.0, 1000.0),
+}
+_NS_PER_S = 1_000_000_000
+
+
+# --- validation (pure: no node state) ----------------------------------------------------
+
+
+def _finite_number(name: str, value: object, unit: str) -> str:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return f"{name} must be a number [{unit}], got {value!r}"
+    if not math.isfinite(value):
+        return f"{name} must be finite [{unit}], got {value!r}"
+    return ""
+
+
+def validate_one(name: str, value: object, laws: Mapping[str, type[ControlLaw]]) -> str:
+    """Reason ``value`` is unacceptable for the node parameter ``name`` on its own, or "".
+    Names the node does not own (``use_sim_time``, ...) are accepted."""
+    if name == "law":
+        if not isinstance(value, str) or value not in laws:
+            return f"unknown law {value!r}: choose one of {', '.join(sorted(laws))}"
+        return ""
+    if name == "target_position":
+        reason = _finite_number(name, value, "m")
+        if not reason and abs(value) > TARGET_LIMIT:
+            reason = f"target_position must be within +-{TARGET_LIMIT:g} m, got {value!r}"
+        return reason
+    if name in ("max_force", "max_gap"):
+        return _validate_loop_setting(name, value)
+    if name == "stale_timeout":
+        reason = _finite_number(name, value, "s")
+        if not reason and not 0.0 < value <= STALE_TIMEOUT_MAX:
+            reason = f"stale_timeout must be > 0 and <= {STALE_TIMEOUT_MAX:g} s, got {value!r}"
+        return reason
+    if name.startswith(PLANT_PREFIX):
+        field = name[len(PLANT_PREFIX) :]
+        reason = validate_params({field: value})
+        return f"plant.{reason}" if reason else ""
+    law_name, dot, gain = name.partition(".")
+    if dot and law_name in laws:
+        reason = laws[law_name].validate({gain: value})
+        return _qualify(law_name, gain, reason) if reason else ""
+    return ""
+
+
+def plant_from(values: Mapping[str, object]) -> CraneParams:
+    """The nominal plant from the ``plant.*`` values (ValueError with the reason if bad)."""
+    return CraneParams(**{f: float(values[PLANT_PREFIX + f]) for f in PARAM_UNITS}).checked()
+
+
+def gains_from(law: type[ControlLaw], values: Mapping[str, object]) -> dict[str, object]:
+    """The gains of ``law`` from its ``<law>.<gain>`` values."""
+    return {g.name: values[f"{law.name}.{g.name}"] for g in law.GAINS}
+
+
+def make_law(cls: type[ControlLaw], values: Mapping[str, object]) -> ControlLaw:
+    """A new instance of ``cls`` with the current gains and nominal plant.
+
+    Raises ValueError (or whatever the law raises) when it cannot run with them.
+    """
+    plant = plant_from(values)
+    law = cls(gains_from(cls, values), plant)
+    law.set_plant(plant)  # model-based laws derive their terms from it (after the gains)
+    reason = check_labels(CONTROLLER_STATE_HEADER + tuple(law.labels))
+    if reason:
+        raise ValueError(f"law '{cls.name}' record labels: {reason}")
+    return law
+
+
+def _qualify(law_name: str, gain: str, reason: str) -> str:
+    """Prefix a law's reason with the parameter name (``apdsmc.k_p must be ...``)."""
+    if gain and reason.startswith(gain):
+        return f"{law_name}.{reason}"
+    return f"{law_name}: {reason}"
+
+
+def validate_config(values: Mapping[str, object], laws: Mapping[str, type[ControlLaw]]) -> str:
+    """Reason a complete configuration (every parameter of the node) cannot run, or "".
+
+    Checks every value on its own, each law's full gain set (the cross-gain conditions of
+    ``Law.validate``), and builds a trial instance of the active law from the values: a
+    model-based law that cannot be synthesised for the nominal plant is refused here.
+    """
+    for name, value in values.items():
+        reason = validate_one(name, value, laws)
+        if reason:
+            return reason
+    for law_name in sorted(laws):
+        reason = laws[law_name].validate(gains_from(laws[law_name], values))
+        if reason:
+            return _qualify(law_name, "", reason)
+    try:
+        make_law(laws[values["law"]], values)
+    except Exception as e:  # the law's own reason, whatever it raised
+        return f"law '{values['law']}' cannot run with these settings: {e}"
+    return ""
+
+
+def validate_set(
+    proposed: Mapping[str, object],
+    current: Mapping[str, object],
+    laws: Mapping[str, type[ControlLaw]],
+    complete: bool = True,
+) -> str:
+    """Reason a set of parameters, applied together to ``current``, is unacceptable, or "".
+
+    Every proposed name is checked on its own; then, when ``current`` is ``complete`` (the
+    node has declared everything), the merged configuration as a whole: each touched law's
+    full gain set, and, when the active law, its gains or the plant change, a trial instance
+    of the active law (see :func:`validate_config`). One bad value refuses the whole set,
+    so an atomic set applies all or nothing.
+    """
+    for name, value in proposed.items():
+        reason = validate_one(name, value, laws)
+        if reason:
+            return reason
+    if not complete:
+        return ""
+    merged = {**current, **proposed}
+    touched = {n.partition(".")[0] for n in proposed} & set(laws)
+    for law_name in sorted(touched):
+        reason = laws[law_name].validate(gains_from(laws[law_name], merged))
+        if reason:
+            return _qualify(law_name, "", reason)
+    active = merged["law"]
+    plant_touched = any(n.startswith(PLANT_PREFIX) for n in proposed)
+    if "law" in proposed or plant_touched or active in touched:
+        try:
+            make_law(laws[active], merged)
+        except Exception as e:  # the law's own reason, whatever it raised
+            return f"law '{active}' cannot run with these settings: {e}"
+    return ""
+
+
+# --- the node ------------------------------------------------------------------------------
+
+
+def _gain_descriptor(law: type[ControlLaw], g: GainSpec):
+    desc = f"{law.name} law: {g.description}"
+    if g.strict_lo:
+        desc += f" (> {g.lo:g})"
+    if g.length:
+        return float_array_descriptor(desc, g.unit, g.lo, g.hi, g.read_only)
+    return float_descriptor(desc, g.unit, g.lo, g.hi, g.read_only)
+
+
+def _as_param_value(v: object) -> object:
+    """A GainSpec default as a ROS parameter value: floats, never ints (type-stable)."""
+    if isinstance(v, (list, tuple)):
+        return [float(e) for e in v]
+    return float(v)
+
+
+class ControllerNode(Node):
+    """The crane controller: see the module docstring and ``docs/controller.md``.
+
+    Parameters
+    ----------
+    default_law : str
+        Default of the ``law`` parameter (a ``--params-file`` or ``-p law:=...`` overrides it).
+    laws : mapping, optional
+        Law registry (default :data:`crane_control.laws.LAWS`).
+    **node_kwargs
+        Passed to :class:`rclpy.node.Node` (``context``, ``parameter_overrides``, ...).
+    """
+
+    def __init__(
+        self,
+        default_law: str = DEFAULT_LAW,
+        laws: Mapping[str, type[ControlLaw]] | None = None,
+        **node_kwargs,
+    ) -> None:
+        super().__init__(NODE_NAME, **node_kwargs)
+        self._laws = dict(laws if laws is not None else LAWS)
+        self._ready = False
+        self._values: dict[str, object] = {}
+        self._log = self.get_logger()
+
+        # counters the loop does not keep
+        self.samples = 0  # joint_states messages received
+        self.invalid_samples = 0
+        self.invalid_episodes = 0
+        self.last_invalid_reason = ""
+        self.stale_episodes = 0
+        self.record_errors = 0
+        self._invalid_run = False
+        self._stale = False
+        self._last_arrival = 0.0  # [s] time.monotonic() of the last sample
+        self._seq = 0
+        self._last_urgent = -math.inf
+        self._diag_prev = (time.monotonic(), 0, {})
+
+        self.params = LiveParameters(self, validate=self._validate, apply=self._apply)
+        self._declare(default_law)
+        try:
+            self._law = make_law(self._laws[self._values["law"]], self._values)
+        except Exception as e:  # validate_config built one: only a law bug gets here
+            raise StartupError(f"law '{self._values['law']}' cannot start: {e}") from e
+        self.loop = ControlLoop(
+            self._law,
+            target=self._values["target_position"],
+            max_force=self._values["max_force"],
+            max_gap=self._values["max_gap"],
+        )
+        self._law_changed()
+
+        self._force_msg = Float64()
+        self._writer = ControllerStateWriter()
+        self._force_pub = self.create_publisher(Float64, FORCE_COMMAND, CONTROL_QOS)
+        self._state_pub = self.create_publisher(Float64MultiArray, CONTROLLER_STATE, CONTROL_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
+        self._reset_srv = self.create_service(Trigger, "~/reset", self._on_reset)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        # One-shot watchdog, re-armed by every sample: it fires stale_timeout after the
+        # last sample, and costs nothing while samples flow.
+        self._stale_timer = self.create_timer(
+            self._values["stale_timeout"], self._on_stale_timer, clock=steady, autostart=False
+        )
+        self._diag_timer = self.create_timer(
+            DIAGNOSTICS_PERIOD, self._publish_diagnostics, clock=steady
+        )
+        self._sub = self.create_subscription(
+            JointState, JOINT_STATES, self._on_joint_state, CONTROL_QOS
+        )
+        self._ready = True
+        self._log.info(
+            f"law '{self._law.name}', target {self.loop.target:g} m, max_force "
+            f"{self.loop.max_force:g} N; waiting for {self.resolve_topic_name(JOINT_STATES)}"
+        )
+
+    # --- parameters ---------------------------------------------------------------------
+
+    def _declare(self, default_law: str) -> None:
+        d = self.params.declare
+        d("law", default_law, string_descriptor("control law", tuple(sorted(self._laws))))
+        d(
+            "target_position",
+            DEFAULT_TARGET,
+            float_descriptor(
+                "target trolley position p_d; a new value starts a new move",
+                "m",
+                -TARGET_LIMIT,
+                TARGET_LIMIT,
+            ),
+        )
+        d(
+            "max_force",
+            DEFAULT_MAX_FORCE,
+            float_descriptor("force saturation |F| <= max_force, > 0", "N", 0.0, 1e5),
+        )
+        d(
+            "max_gap",
+            DEFAULT_MAX_GAP,
+            float_descriptor(
+                "longest sample gap still integrated; a longer one is skipped (dt = 0)",
+                "s",
+                0.0,
+                10.0,
+            ),
+        )
+        d(
+            "stale_timeout",
+            DEFAULT_STALE_TIMEOUT,
+            float_descriptor(
+                "no joint_states sample for this long is reported as stale input, > 0",
+                "s",
+                0.0,
+                STALE_TIMEOUT_MAX,
+            ),
+        )
+        defaults = CraneParams()
+        for f, (desc, lo, hi) in PLANT_DESCRIPTIONS.items():
+            d(
+                PLANT_PREFIX + f,
+                float(getattr(defaults, f)),
+                float_descriptor(
+                    desc + " (nominal plant of the model-based laws)", PARAM_UNITS[f], lo, hi
+                ),
+            )
+        for name in sorted(self._laws):
+            cls = self._laws[name]
+            for g in cls.GAINS:
+                d(f"{name}.{g.name}", _as_param_value(g.default), _gain_descriptor(cls, g))
+        # Each value was checked as it was declared; now the start configuration as a whole.
+        reason = validate_config(self._values, self._laws)
+        if reason:
+            raise StartupError(reason)
+
+    def _validate(self, proposed: dict[str, object]) -> str:
+        return validate_set(proposed, self._values, self._laws, complete=self._ready)
+
+    def _apply(self, accepted: dict[str, object]) -> None:
+        self._values.update(accepted)
+        if not self._ready:
+            return  # still declaring: __init__ builds the law and the loop from _values
+        try:
+            self._apply_running(accepted)
+        except Exception as e:  # validated, so unexpected: keep controlling, say so
+            self._log.error(f"applying {sorted(accepted)} failed: {e}")
+
+    def _apply_running(self, accepted: dict[str, object]) -> None:
+        v = self._values
+        loop = self.loop
+        if "max_force" in accepted:
+            loop.max_force = float(v["max_force"])
+        if "max_gap" in accepted:
+            loop.max_gap = float(v["max_gap"])
+        if "stale_timeout" in accepted:
+            self._stale_timer.timer_period_ns = round(float(v["stale_timeout"]) * _NS_PER_S)
+            if self.samples and not self._stale:
+                self._stale_timer.reset()
+        new_target = float(v["target_position"])
+        target_changed = "target_position" in accepted and new_target != loop.target
+        if "law" in accepted and v["law"] != self._law.name:
+            old = self._law.name
+            law = make_law(self._laws[v["law"]], v)
+            loop.target = new_target  # the new law takes over towards the current target
+            loop.switch_law(law)
+            self._law = law
+            self._law_changed()
+            self._log.info(
+                f"law switched {old} -> {law.name} at "
+                f"{'the next sample' if not loop.running else 'the last state'}; "
+                f"target {loop.target:g} m"
+            )
+            return  # the new instance was built from the current gains and plant
+        law = self._law
+        prefix = law.name + "."
+        gains = {k[len(prefix) :]: val for k, val in accepted.items() if k.startswith(prefix)}
+        if gains:
+            law.set_gains(gains)
+        if any(k.startswith(PLANT_PREFIX) for k in accepted):
+            law.set_plant(plant_from(v))
+        if target_changed:
+            loop.set_target(new_target)
+            self._log.info(f"new target {new_target:g} m: new move from the current state")
+
+    def _law_changed(self) -> None:
+        self._labels = CONTROLLER_STATE_HEADER + tuple(self._law.labels)
+        self._law_id = float(LAW_IDS.get(self._law.name, -1))
+
+    # --- the hot path: one sample in, one force out ---------------------------------------
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        self.samples += 1
+        self._last_arrival = time.monotonic()
+        if self._stale:
+            self._end_stale()
+        self._stale_timer.reset()
+        state, reason = crane_state_from_joint_state(msg)
+        if state is None:
+            self._on_invalid(reason)
+            return
+        if self._invalid_run:
+            self._invalid_run = False
+            self._log.info(
+                "joint_states valid again; controlling", throttle_duration_sec=LOG_THROTTLE
+            )
+        stamp = msg.header.stamp
+        loop = self.loop
+        r = loop.step(
+            PlantState(state.x, state.x_dot, state.theta, state.theta_dot),
+            stamp.sec * _NS_PER_S + stamp.nanosec,
+        )
+        if r is None:
+            return  # zero, duplicate or old stamp: counted by the loop, no command
+        fm = self._force_msg
+        fm.data = r.force
+        self._force_pub.publish(fm)
+        seq = self._seq
+        self._seq = seq + 1
+        try:
+            self._state_pub.publish(
+                self._writer.write(
+                    self._labels,
+                    (
+                        state.stamp,
+                        seq,
+                        self._law_id,
+                        state.x,
+                        state.x_dot,
+                        state.theta,
+                        state.theta_dot,
+                        loop.target,
+                        r.force_raw,
+                        r.force,
+                        1.0 if r.saturated else 0.0,
+                        *self._law.record(),
+                    ),
+                )
+            )
+        except Exception as e:  # a law's record that does not match its labels
+            self.record_errors += 1
+            self._log.error(
+                f"controller_state record not published: {e}",
+                throttle_duration_sec=LOG_THROTTLE,
+            )
+        if r.new_saturation_episode or r.new_nonfinite_episode:
+            self._report_episode(r.force_raw, r.nonfinite)
+
+    # --- faults ----------------------------------------------------------------------------
+
+    def _on_invalid(self, reason: str) -> None:
+        self.invalid_samples += 1
+        self.last_invalid_reason = reason
+        commanding = self.loop.counters.steps > 0
+        if commanding:  # before the first valid state nothing is published at all
+            fm = self._force_msg
+            fm.data = 0.0
+            self._force_pub.publish(fm)
+        if not self._invalid_run:
+            self._invalid_run = True
+            self.invalid_episodes += 1
+            self._log.warning(
+                f"invalid joint_states sample: {reason}; "
+                + ("commanding 0 N" if commanding else "no command")
+                + " until valid samples return",
+                throttle_duration_sec=LOG_THROTTLE,
+            )
+            self._urgent_diagnostics()
+
+    def _report_episode(self, force_raw: float, nonfinite: bool) -> None:
+        if nonfinite:
+            err = self.loop.last_error
+            self._log.error(
+                f"law '{self._law.name}' produced a non-finite force"
+                + (f" ({err})" if err else f" ({force_raw!r})")
+                + ": commanding 0 N, the law restarts from the next sample",
+                throttle_duration_sec=LOG_THROTTLE,
+            )
+        else:
+            self._log.warning(
+                f"force saturated: the law asks {force_raw:.1f} N, clamped to "
+                f"+-{self.loop.max_force:g} N (reported once per saturation episode)",
+                throttle_duration_sec=LOG_THROTTLE,
+            )
+        self._urgent_diagnostics()
+
+    def _on_stale_timer(self) -> None:
+        self._stale_timer.cancel()  # one report per episode; the next sample re-arms it
+        if self._stale or not self.samples:
+            return
+        self._stale = True
+        self.stale_episodes += 1
+        age = time.monotonic() - self._last_arrival
+        self._log.warning(
+            f"stale input: no joint_states sample for {age * 1e3:.0f} ms "
+            f"(stale_timeout {float(self._values['stale_timeout']) * 1e3:g} ms); "
+            "no command is sent until samples resume"
+        )
+        self._urgent_diagnostics()
+
+    def _end_stale(self) -> None:
+        self._stale = False
+        self._log.info(
+            "joint_states resumed; a gap longer than max_gap "
+            f"({self.loop.max_gap * 1e3:g} ms) is not integrated",
+            throttle_duration_sec=LOG_THROTTLE,
+        )
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response):
+        self.loop.restart()
+        response.success = True
+        response.message = (
+            f"law '{self._law.name}': integrators and estimates cleared; the next sample "
+            f"starts a new move to {self.loop.target:g} m"
+        )
+        self._log.info(response.message)
+        return response
+
+    # --- diagnostics ---------------------------------------------------------------------
+
+    def _urgent_diagnostics(self) -> None:
+        now = time.monotonic()
+        if now - self._last_urgent >= URGENT_DIAGNOSTICS_MIN_INTERVAL:
+            self._last_urgent = now
+            self._publish_diagnostics(regular=False)
+
+    def diagnostics_status(self, regular: bool = True) -> DiagnosticStatus:
+        """The controller's DiagnosticStatus now. ``regular`` closes the rate window (the
+        ~1 Hz message); an extra message for an episode leaves it open."""
+        now = time.monotonic()
+        c = self.loop.counters
+        counts = {
+            "invalid_samples": self.invalid_samples,
+            "dropped_samples": c.dropped,
+            "saturation_episodes": c.saturation_episodes,
+            "nonfinite_forces": c.nonfinite_forces,
+            "clock_resets": c.clock_resets,
+            "record_errors": self.record_errors,
+        }
+        t_prev, steps_prev, counts_prev = self._diag_prev
+        window = now - t_prev
+        rate = (c.steps - steps_prev) / window if window > 0 else 0.0
+        new = {k: v - counts_prev.get(k, 0) for k, v in counts.items()}
+        if regular:
+            self._diag_prev = (now, c.steps, counts)
+            if new["clock_resets"] > 0:
+                self._log.warning(
+                    f"joint_states time base restarted {new['clock_resets']} time(s): "
+                    f"after {self.loop.resync_after} consecutive old stamps the loop "
+                    "accepted the new stamps and started a new move"
+                )
+
+        problems: list[str] = []
+        level = DiagnosticStatus.OK
+        if not self.samples:
+            problems.append(f"waiting for {JOINT_STATES}")
+        elif self._stale:
+            problems.append(f"stale input: no {JOINT_STATES} for {now - self._last_arrival:.3f} s")
+        if self._invalid_run or new["invalid_samples"]:
+            problems.append(f"invalid samples: {self.last_invalid_reason}")
+        if new["dropped_samples"]:
+            problems.append(f"{new['dropped_samples']} samples dropped (stamps)")
+        if new["saturation_episodes"] or self.loop.saturating:
+            problems.append(f"force saturated at +-{self.loop.max_force:g} N")
+        if problems:
+            level = DiagnosticStatus.WARN
+        if new["nonfinite_forces"] or new["record_errors"]:
+            level = DiagnosticStatus.ERROR
+            problems.insert(0, "law output not finite: commanded 0 N")
+        st = DiagnosticStatus()
+        st.level = level
+        st.name = f"{self.get_name()}: control loop"
+        st.hardware_id = "crane"
+        st.message = "; ".join(problems) if problems else f"controlling ({self._law.name})"
+        kv = [
+            ("law", self._law.name),
+            ("target_position_m", f"{self.loop.target:g}"),
+            ("max_force_n", f"{self.loop.max_force:g}"),
+            ("control_rate_hz", f"{rate:.1f}"),
+            ("samples", self.samples),
+            ("commands", c.steps),
+            ("invalid_samples", self.invalid_samples),
+            ("invalid_episodes", self.invalid_episodes),
+            ("last_invalid_reason", self.last_invalid_reason),
+            ("dropped_zero_stamps", c.zero_stamps),
+            ("dropped_duplicate_stamps", c.duplicate_stamps),
+            ("dropped_old_stamps", c.old_stamps),
+            ("clock_resets", c.clock_resets),
+            ("gaps_not_integrated", c.gaps),
+            ("stale_input", self._stale),
+            ("stale_episodes", self.stale_episodes),
+            (
+                "last_sample_age_s",
+                f"{now - self._last_arrival:.3f}" if self.samples else "never",
+            ),
+            ("saturated_steps", c.saturated_steps),
+            ("saturation_episodes", c.saturation_episodes),
+            ("nonfinite_forces", c.nonfinite_forces),
+            ("nonfinite_episodes", c.nonfinite_episodes),
+            ("law_errors", c.law_errors),
+            ("last_law_error", self.loop.last_error),
+            ("record_errors", self.record_errors),
+            ("moves_started", c.restarts),
+        ]
+        st.values = [KeyValue(key=k, value=str(v)) for k, v in kv]
+        return st
+
+    def _publish_diagnostics(self, regular: bool = True) -> None:
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [self.diagnostics_status(regular)]
+        self._diag_pub.publish(msg)
+
+    # --- shutdown ------------------------------------------------------------------------
+
+    def on_shutdown(self) -> None:
+        """Called by the runtime on SIGINT/SIGTERM while publishing still works: the last
+        command is zero force, and it waits (bounded) until reliable subscribers have it."""
+        fm = self._force_msg
+        fm.data = 0.0
+        self._force_pub.publish(fm)
+        self._force_pub.wait_for_all_acked(Duration(seconds=SHUTDOWN_ACK_TIMEOUT))
+        self._log.info("stopped: last command 0 N")
+
+
+def _run(default_law: str, args: Sequence[str] | None) -> int:
+    return run_nodes(
+        [lambda: ControllerNode(default_law=default_law)], args if args is not None else sys.argv
+    )
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """``controller``: the law comes from the ``law`` parameter (default ``apdsmc``)."""
+    return _run(DEFAULT_LAW, args)
+
+
+def main_apdsmc(args: Sequence[str] | None = None) -> int:
+    """``apdsmc``: the paper's controller, ``law`` defaulting to ``apdsmc`` whatever the
+    generic default is (``-p law:=...`` still overrides it)."""
+    return _run("apdsmc", args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

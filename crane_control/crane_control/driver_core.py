@@ -1,0 +1,692 @@
+"""Pure logic of the hardware driver: calibration, velocity estimation, arming, watchdog,
+limits. No rclpy, no I/O; time enters as plain floats [s] (host monotonic clock) and
+integer nanoseconds for stamps, so every rule below is tested without ROS or hardware.
+
+The node (``crane_control.driver_node``) moves bytes and messages; this class decides
+what force the board may apply. The rules, in the order they act:
+
+1. **Calibration** (``counts -> SI``)::
+
+       x     = trolley_sign * (trolley_counts - trolley_zero_counts) / counts_per_metre   [m]
+       theta = swing_sign   * (swing_counts   - swing_zero_counts)   / counts_per_radian  [rad]
+
+   and the force on the wire is ``force_sign * F`` (the board's applied force comes back
+   through the same sign), so a motor wired the other way round is one parameter.
+
+2. **Velocity**: backward difference on the board's own timestamps, through a
+   first-order low-pass (:class:`FilteredDerivative`, cutoff ``velocity_cutoff_hz``).
+
+3. **Arming** (:class:`Mode`): the driver starts ``DISARMED`` and sends 0 N. ``arm()``
+   is accepted only while a fresh, valid state arrives (a frame within
+   ``device_timeout``, no stop condition on the board, swing within ``max_swing``) and
+   a fresh finite ``force_command`` has arrived (within ``command_timeout``); it sends
+   ARM and waits in ``ARMING`` (still 0 N) until the board reports ARMED, then ``ARMED``.
+
+4. **Faults** are latched (``FAULT``: 0 N at once, no slew, and DISARM to the board)
+   and cleared only by ``reset()``, which returns to ``DISARMED``, never to armed.
+   Watchdog faults, while arming or armed (disarmed, the force is 0 N already; a silent
+   link or a non-finite command is then counted and reported, and ``arm()`` refuses it):
+   no force_command for ``command_timeout``, a non-finite force_command, no device
+   frame for ``device_timeout``. Device faults, in any mode (they are the board's
+   hardware state): emergency stop, amplifier fault, an end switch. While arming or
+   armed: swing beyond ``max_swing``, the board dropping ARMED on its own, no
+   confirmation of ARM within :data:`ARM_CONFIRM_TIMEOUT`.
+   The ``~/emergency_stop`` service latches a fault too. ``reset()`` refuses while a
+   cause persists (the button still pressed, the stream still silent) and says which.
+
+5. **Limits** while armed: saturation to ``max_force``; travel limits inside the end
+   switches (at or beyond ``travel_max`` a force towards +x is blocked, at or beyond
+   ``travel_min`` one towards -x; the force back inside passes); a slew limit
+   ``max_slew`` [N/s] on the commanded force. Blocking and faults act at once; the slew
+   limit only shapes normal commands.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, replace
+from enum import Enum
+from typing import NamedTuple
+
+from crane_sim.testbed_protocol import STATUS_STOP_BITS, DeviceState, Status
+
+ARM_CONFIRM_TIMEOUT = 0.25
+"""Longest wait in ARMING for the board to report ARMED before a fault [s]."""
+
+ARM_RETRY_INTERVAL = 0.02
+"""ARM / DISARM is re-sent at this interval while the board disagrees [s]."""
+
+DEFAULT_COUNTS_PER_RADIAN = 16384.0 / (2.0 * math.pi)
+"""A 4096-line quadrature encoder on the swing axis (16384 counts/rev) [counts/rad]."""
+
+
+# --- configuration ----------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class DriverParam:
+    """Schema of one driver parameter; the node turns it into a ROS parameter."""
+
+    name: str
+    default: float | int
+    unit: str
+    description: str
+    lo: float
+    hi: float
+    kind: str = "float"  # "float", "int" or "sign" (an int that is -1 or +1)
+    strict_lo: bool = False
+    calibration: bool = False  # changes the meaning of the measurements: only while disarmed
+
+
+DRIVER_PARAMS: tuple[DriverParam, ...] = (
+    DriverParam(
+        "counts_per_metre", 100000.0, "counts/m", "trolley encoder scale", 0.0, 1e9,
+        strict_lo=True, calibration=True,
+    ),
+    DriverParam(
+        "counts_per_radian", DEFAULT_COUNTS_PER_RADIAN, "counts/rad", "swing encoder scale",
+        0.0, 1e9, strict_lo=True, calibration=True,
+    ),
+    DriverParam(
+        "trolley_zero_counts", 0, "counts", "trolley encoder reading at x = 0",
+        -(2**31), 2**31 - 1, kind="int", calibration=True,
+    ),
+    DriverParam(
+        "swing_zero_counts", 0, "counts", "swing encoder reading with the payload at rest",
+        -(2**31), 2**31 - 1, kind="int", calibration=True,
+    ),
+    DriverParam(
+        "trolley_sign", 1, "1", "+1 if trolley counts grow towards +x, else -1", -1, 1,
+        kind="sign", calibration=True,
+    ),
+    DriverParam(
+        "swing_sign", 1, "1", "+1 if swing counts grow with theta, else -1", -1, 1,
+        kind="sign", calibration=True,
+    ),
+    DriverParam(
+        "force_sign", 1, "1", "+1 if a positive wire force pushes the trolley to +x, else -1",
+        -1, 1, kind="sign", calibration=True,
+    ),
+    DriverParam(
+        "velocity_cutoff_hz", 20.0, "Hz", "cutoff of the velocity low-pass", 0.0, 500.0,
+        strict_lo=True,
+    ),
+    DriverParam(
+        "command_timeout", 0.02, "s", "longest gap between force_command messages while armed",
+        0.0, 10.0, strict_lo=True,
+    ),
+    DriverParam(
+        "device_timeout", 0.05, "s", "longest gap between device frames", 0.0, 10.0,
+        strict_lo=True,
+    ),
+    DriverParam("max_force", 50.0, "N", "force saturation", 0.0, 1000.0, strict_lo=True),
+    DriverParam(
+        "max_slew", 5000.0, "N/s", "largest rate of change of the applied force", 0.0, 1e7,
+        strict_lo=True,
+    ),
+    DriverParam(
+        "travel_min", -0.05, "m", "software travel limit at the x-min end", -100.0, 100.0
+    ),
+    DriverParam(
+        "travel_max", 1.05, "m", "software travel limit at the x-max end", -100.0, 100.0
+    ),
+    DriverParam(
+        "max_swing", 0.35, "rad", "swing angle beyond which an armed driver faults", 0.0,
+        math.pi / 2, strict_lo=True,
+    ),
+)  # fmt: skip
+PARAMS_BY_NAME = {p.name: p for p in DRIVER_PARAMS}
+CALIBRATION_PARAMS = frozenset(p.name for p in DRIVER_PARAMS if p.calibration)
+
+
+def check_param(name: str, value: object) -> str:
+    """Reason ``value`` is unacceptable for driver parameter ``name``, or ""."""
+    spec = PARAMS_BY_NAME.get(name)
+    if spec is None:
+        return f"unknown driver parameter '{name}'"
+    u = spec.unit
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return f"{name} must be a number [{u}], got {value!r}"
+    if spec.kind in ("int", "sign") and not isinstance(value, int):
+        return f"{name} must be an integer [{u}], got {value!r}"
+    if not math.isfinite(value):
+        return f"{name} must be finite [{u}], got {value!r}"
+    if spec.kind == "sign":
+        return "" if value in (-1, 1) else f"{name} must be -1 or +1, got {value!r}"
+    if value < spec.lo or (spec.strict_lo and value == spec.lo) or value > spec.hi:
+        op = ">" if spec.strict_lo else ">="
+        return f"{name} must be {op} {spec.lo:g} and <= {spec.hi:g} {u}, got {value!r}"
+    return ""
+
+
+@dataclass(frozen=True, slots=True)
+class DriverConfig:
+    """Every tunable of the driver core (units in :data:`DRIVER_PARAMS`)."""
+
+    counts_per_metre: float = 100000.0  # [counts/m]
+    counts_per_radian: float = DEFAULT_COUNTS_PER_RADIAN  # [counts/rad]
+    trolley_zero_counts: int = 0  # [counts]
+    swing_zero_counts: int = 0  # [counts]
+    trolley_sign: int = 1
+    swing_sign: int = 1
+    force_sign: int = 1
+    velocity_cutoff_hz: float = 20.0  # [Hz]
+    command_timeout: float = 0.02  # [s]
+    device_timeout: float = 0.05  # [s]
+    max_force: float = 50.0  # [N]
+    max_slew: float = 5000.0  # [N/s]
+    travel_min: float = -0.05  # [m]
+    travel_max: float = 1.05  # [m]
+    max_swing: float = 0.35  # [rad]
+
+    def as_dict(self) -> dict[str, float | int]:
+        return asdict(self)
+
+    def validate(self) -> str:
+        return validate_config(self.as_dict())
+
+    def with_(self, **changes: float | int) -> DriverConfig:
+        """A validated copy (ValueError with the reason if invalid)."""
+        cfg = replace(self, **changes)
+        reason = cfg.validate()
+        if reason:
+            raise ValueError(reason)
+        return cfg
+
+
+def validate_config(values: dict[str, object]) -> str:
+    """Check a complete or partial set of driver parameters; cross-checks the travel
+    limits when both are given. Returns a reason or ""."""
+    for name, v in values.items():
+        reason = check_param(name, v)
+        if reason:
+            return reason
+    lo, hi = values.get("travel_min"), values.get("travel_max")
+    if lo is not None and hi is not None and not lo < hi:  # type: ignore[operator]
+        return f"travel_min must be < travel_max, got {lo!r} m and {hi!r} m"
+    return ""
+
+
+# --- measurement ------------------------------------------------------------------------
+
+
+class FilteredDerivative:
+    """Rate of a sampled signal: backward difference, then a first-order low-pass.
+
+    .. math::
+
+        r_k = \\frac{y_k - y_{k-1}}{t_k - t_{k-1}}, \\qquad
+        v_k = v_{k-1} + a (r_k - v_{k-1}), \\qquad
+        a = \\frac{\\Delta t}{\\tau + \\Delta t}, \\quad \\tau = \\frac{1}{2 \\pi f_c}
+
+    the backward-Euler discretisation of :math:`\\tau \\dot v + v = \\dot y`: unit gain
+    at DC (a ramp's slope is recovered exactly once the filter settles), -3 dB near
+    :math:`f_c`, a lag of about :math:`\\tau` (8 ms at 20 Hz). The difference uses the
+    board's timestamps, so host-side jitter does not enter; a non-increasing timestamp
+    leaves the estimate unchanged. With 1 count = 10 µm at 1 kHz a single count is a
+    10 mm/s spike of the raw difference; the filter turns it into ~1 mm/s at 20 Hz.
+    """
+
+    def __init__(self, cutoff_hz: float) -> None:
+        self.cutoff_hz = cutoff_hz
+        self.rate = 0.0
+        self._y: float | None = None
+        self._t = 0.0
+
+    def reset(self) -> None:
+        self._y = None
+        self.rate = 0.0
+
+    def update(self, y: float, t: float) -> float:
+        """Add sample ``y`` at time ``t`` [s]; return the rate estimate [unit of y / s]."""
+        if self._y is None:
+            self._y, self._t = y, t
+            return self.rate
+        dt = t - self._t
+        if dt <= 0.0:
+            return self.rate
+        tau = 1.0 / (2.0 * math.pi * self.cutoff_hz)
+        raw = (y - self._y) / dt
+        self.rate += dt / (tau + dt) * (raw - self.rate)
+        self._y, self._t = y, t
+        return self.rate
+
+
+class DeviceClock:
+    """Board clock (u32 µs, wrapping) -> a continuous board time, and a host stamp.
+
+    The board time (seconds since the first frame) drives the velocity estimate. The
+    stamp puts the sample on the host clock: ``stamp = board_time + offset``, where
+    ``offset`` follows the smallest ``host_receive - board_time`` seen (the transport's
+    minimum latency): it drops at once to a new minimum and creeps up by at most
+    ``drift_ppm`` of elapsed time (a board crystal slower than the host). Stamps are
+    therefore the sampling instants on the host clock, late by the minimum latency only,
+    with the board's exact spacing; they are kept strictly increasing (receivers drop a
+    repeated stamp). A board clock that jumps back by more than half the u32 range is a
+    restart: the mapping starts over and ``restarts`` counts it.
+    """
+
+    def __init__(self, drift_ppm: float = 200.0) -> None:
+        self.drift_ppm = drift_ppm
+        self.restarts = 0
+        self._last_raw: int | None = None
+        self._us = 0
+        self._offset_ns = 0
+        self._last_stamp_ns = 0
+
+    def update(self, time_us: int, host_ns: int) -> tuple[float, int, bool]:
+        """Returns (board time [s], stamp [ns], restarted)."""
+        restarted = False
+        if self._last_raw is None:
+            self._us = 0
+            self._offset_ns = host_ns
+        else:
+            d = (time_us - self._last_raw) & 0xFFFFFFFF
+            if d >= 1 << 31:
+                self.restarts += 1
+                restarted = True
+                self._us = 0
+                self._offset_ns = host_ns
+            else:
+                self._us += d
+                candidate = host_ns - self._us * 1000
+                if candidate < self._offset_ns:
+                    self._offset_ns = candidate
+                else:
+                    creep = int(d * self.drift_ppm) // 1000  # d [µs] * ppm -> [ns]
+                    self._offset_ns += min(candidate - self._offset_ns, creep)
+        self._last_raw = time_us
+        stamp = self._us * 1000 + self._offset_ns
+        if stamp <= self._last_stamp_ns:
+            stamp = self._last_stamp_ns + 1
+        self._last_stamp_ns = stamp
+        return self._us * 1e-6, stamp, restarted
+
+
+class Sample(NamedTuple):
+    """One device sample in SI units (what goes on ``joint_states``)."""
+
+    stamp_ns: int  # [ns] host-clock sample time
+    device_time: float  # [s] board time since the first frame
+    x: float  # [m]
+    x_dot: float  # [m/s]
+    theta: float  # [rad]
+    theta_dot: float  # [rad/s]
+    force: float  # [N] force the board applied over the period ending at the sample
+
+
+# --- state machine ----------------------------------------------------------------------
+
+
+class Mode(Enum):
+    DISARMED = "disarmed"
+    ARMING = "arming"
+    ARMED = "armed"
+    FAULT = "fault"
+
+
+class Fault(Enum):
+    """Latched faults; the value is the name reported on /diagnostics."""
+
+    COMMAND_TIMEOUT = "command_timeout"
+    NON_FINITE_COMMAND = "non_finite_command"
+    DEVICE_TIMEOUT = "device_timeout"
+    EMERGENCY_STOP = "emergency_stop"  # the board's button
+    EMERGENCY_STOP_SERVICE = "emergency_stop_service"  # the ~/emergency_stop service
+    AMPLIFIER_FAULT = "amplifier_fault"
+    LIMIT_SWITCH_LEFT = "limit_switch_left"
+    LIMIT_SWITCH_RIGHT = "limit_switch_right"
+    MAX_SWING = "max_swing"
+    DEVICE_DISARMED = "device_disarmed"
+    ARM_NOT_CONFIRMED = "arm_not_confirmed"
+
+
+WATCHDOG_FAULTS = frozenset(
+    {Fault.COMMAND_TIMEOUT, Fault.NON_FINITE_COMMAND, Fault.DEVICE_TIMEOUT}
+)
+
+_STATUS_FAULTS = (
+    (Status.ESTOP, Fault.EMERGENCY_STOP, "the board reports its emergency stop pressed"),
+    (Status.AMP_FAULT, Fault.AMPLIFIER_FAULT, "the board reports an amplifier fault"),
+    (Status.LIMIT_LEFT, Fault.LIMIT_SWITCH_LEFT, "the x-min end switch is pressed"),
+    (Status.LIMIT_RIGHT, Fault.LIMIT_SWITCH_RIGHT, "the x-max end switch is pressed"),
+)
+_STATUS_HINTS = {
+    Status.ESTOP: "emergency stop still pressed: release it first",
+    Status.AMP_FAULT: "amplifier fault still reported: check the amplifier",
+    Status.LIMIT_LEFT: "x-min end switch still pressed: move the trolley off it by hand",
+    Status.LIMIT_RIGHT: "x-max end switch still pressed: move the trolley off it by hand",
+}
+
+
+@dataclass(frozen=True, slots=True)
+class FaultRecord:
+    fault: Fault
+    time: float  # [s] host monotonic time it latched
+    reason: str
+
+
+@dataclass(slots=True)
+class DriverCounters:
+    frames: int = 0  # device states used
+    commands: int = 0  # finite force_command messages
+    nonfinite_commands: int = 0
+    watchdog_trips: int = 0  # latches of a WATCHDOG_FAULTS fault
+    fault_trips: int = 0  # latches of any fault
+    saturated_outputs: int = 0
+    travel_blocked_outputs: int = 0
+    slew_limited_outputs: int = 0
+    device_restarts: int = 0
+    arms: int = 0  # transitions to ARMED
+
+
+class DriverCore:
+    """The driver's decisions. See the module docstring for the rules.
+
+    Use: feed ``on_device_state`` (each state frame), ``on_force_command`` (each
+    message), ``tick`` (often, also when nothing arrives); ask ``output`` for the force to
+    send; send ARM/DISARM when ``device_arm_request`` says so; send 0 N at once when
+    ``take_zero_request`` is True.
+    """
+
+    def __init__(self, config: DriverConfig, now: float) -> None:
+        reason = config.validate()
+        if reason:
+            raise ValueError(reason)
+        self.config = config
+        self.mode = Mode.DISARMED
+        self.faults: dict[Fault, FaultRecord] = {}
+        self.counters = DriverCounters()
+        self.clock = DeviceClock()
+        self._vx = FilteredDerivative(config.velocity_cutoff_hz)
+        self._vth = FilteredDerivative(config.velocity_cutoff_hz)
+        self.sample: Sample | None = None
+        self.status = Status(0)  # of the last device frame
+        self.last_frame_time: float | None = None  # [s] host time of the last device frame
+        self.last_command_time: float | None = None  # [s] of the last finite force_command
+        self.command = 0.0  # [N] last finite force_command
+        self.out = 0.0  # [N] force last handed out (SI, before force_sign)
+        self._out_time = now
+        self._arm_time = now
+        self._arm_request_time: float | None = None
+        self._zero_request = False
+        self.events: list[str] = []  # for the node's log; it drains the list
+        self.start_time = now
+
+    # --- configuration ------------------------------------------------------------------
+
+    def check_update(self, values: dict[str, object]) -> str:
+        """Reason a live parameter change must be refused, or "" (merged with the
+        current configuration for the cross-checks)."""
+        merged = {**self.config.as_dict(), **values}
+        reason = validate_config(merged)
+        if reason:
+            return reason
+        changed = {
+            n for n in values if n in CALIBRATION_PARAMS and getattr(self.config, n) != values[n]
+        }
+        if changed and self.mode in (Mode.ARMING, Mode.ARMED):
+            return f"disarm before changing calibration ({', '.join(sorted(changed))})"
+        return ""
+
+    def set_config(self, config: DriverConfig) -> None:
+        reason = config.validate()
+        if reason:
+            raise ValueError(reason)
+        if config.velocity_cutoff_hz != self.config.velocity_cutoff_hz:
+            self._vx.cutoff_hz = self._vth.cutoff_hz = config.velocity_cutoff_hz
+        recalibrated = any(
+            getattr(config, n) != getattr(self.config, n) for n in CALIBRATION_PARAMS
+        )
+        self.config = config
+        if recalibrated:  # a new scale or zero: the old positions mean something else
+            self._vx.reset()
+            self._vth.reset()
+
+    # --- inputs -------------------------------------------------------------------------
+
+    def on_device_state(self, st: DeviceState, now: float, host_ns: int) -> Sample:
+        """One checked STATE frame received at host time ``now`` [s] (``host_ns`` on the
+        clock that stamps joint_states). Returns the SI sample to publish."""
+        c = self.config
+        board_t, stamp_ns, restarted = self.clock.update(st.time_us, host_ns)
+        if restarted:
+            self.counters.device_restarts += 1
+            self._vx.reset()
+            self._vth.reset()
+            self.events.append("device clock jumped back: the board restarted")
+        x = c.trolley_sign * (st.trolley_counts - c.trolley_zero_counts) / c.counts_per_metre
+        th = c.swing_sign * (st.swing_counts - c.swing_zero_counts) / c.counts_per_radian
+        s = Sample(
+            stamp_ns,
+            board_t,
+            x,
+            self._vx.update(x, board_t),
+            th,
+            self._vth.update(th, board_t),
+            c.force_sign * st.applied_force,
+        )
+        self.sample = s
+        self.last_frame_time = now
+        self.counters.frames += 1
+        status = Status(st.status)
+        self.status = status
+        for bit, fault, reason in _STATUS_FAULTS:
+            if bit in status:
+                self._latch(fault, now, reason)
+        device_armed = Status.ARMED in status
+        if self.mode is Mode.ARMING and device_armed:
+            self.mode = Mode.ARMED
+            self._out_time = now
+            self.counters.arms += 1
+            self.events.append("armed: the board confirmed ARM")
+        elif self.mode is Mode.ARMED and not device_armed:
+            why = (
+                "the board's link watchdog disarmed it (HOST_TIMEOUT)"
+                if Status.HOST_TIMEOUT in status
+                else "the board reports it is no longer armed"
+            )
+            self._latch(Fault.DEVICE_DISARMED, now, why)
+        if self.mode in (Mode.ARMING, Mode.ARMED) and abs(th) > c.max_swing:
+            self._latch(
+                Fault.MAX_SWING,
+                now,
+                f"swing {th:+.3f} rad beyond max_swing {c.max_swing:.3f} rad",
+            )
+        self.tick(now)
+        return s
+
+    def on_force_command(self, force: float, now: float) -> None:
+        """One force_command message [N] received at ``now`` [s]."""
+        if not math.isfinite(force):
+            self.counters.nonfinite_commands += 1
+            self.command = 0.0
+            if self.mode in (Mode.ARMING, Mode.ARMED):
+                self._latch(Fault.NON_FINITE_COMMAND, now, f"force_command was {force!r}")
+            return
+        self.command = float(force)
+        self.last_command_time = now
+        self.counters.commands += 1
+
+    def tick(self, now: float) -> None:
+        """Time-driven checks while arming or armed: the device watchdog, the command
+        watchdog, the ARM confirmation (the first that fails latches)."""
+        if self.mode not in (Mode.ARMING, Mode.ARMED):
+            return  # disarmed, 0 N: a silent link is reported, and arming refuses it
+        c = self.config
+        last = self.last_frame_time
+        if last is None or now - last > c.device_timeout:
+            age = "none received" if last is None else f"{1e3 * (now - last):.0f} ms"
+            self._latch(
+                Fault.DEVICE_TIMEOUT,
+                now,
+                f"no device frame ({age}; device_timeout {1e3 * c.device_timeout:.0f} ms)",
+            )
+            return
+        lc = self.last_command_time
+        if lc is None or now - lc > c.command_timeout:
+            age = "none received" if lc is None else f"{1e3 * (now - lc):.0f} ms"
+            self._latch(
+                Fault.COMMAND_TIMEOUT,
+                now,
+                f"no force_command ({age}; command_timeout {1e3 * c.command_timeout:.0f} ms)",
+            )
+            return
+        if self.mode is Mode.ARMING and now - self._arm_time > ARM_CONFIRM_TIMEOUT:
+            self._latch(
+                Fault.ARM_NOT_CONFIRMED,
+                now,
+                f"the board did not report ARMED within {1e3 * ARM_CONFIRM_TIMEOUT:.0f} ms",
+            )
+
+    # --- operator -----------------------------------------------------------------------
+
+    def arm(self, now: float) -> tuple[bool, str]:
+        """Request arming. Returns (accepted, message for the user)."""
+        if self.mode is Mode.ARMED:
+            return True, "already armed"
+        if self.mode is Mode.ARMING:
+            return True, "arming: waiting for the board to confirm"
+        if self.mode is Mode.FAULT:
+            return False, f"latched fault(s) {self.fault_names()}: call ~/reset first"
+        c = self.config
+        if self.last_frame_time is None or self.sample is None:
+            return False, "no device frame received yet: check the transport parameters"
+        age = now - self.last_frame_time
+        if age > c.device_timeout:
+            return False, f"device state is stale (last frame {1e3 * age:.0f} ms ago)"
+        stop = self.status & STATUS_STOP_BITS
+        if stop:
+            return False, "; ".join(_STATUS_HINTS[b] for b in Status if b in stop)
+        if abs(self.sample.theta) > c.max_swing:
+            return False, (
+                f"swing {self.sample.theta:+.3f} rad beyond max_swing {c.max_swing:.3f} rad: "
+                "let the payload settle"
+            )
+        lc = self.last_command_time
+        if lc is None or now - lc > c.command_timeout:
+            return False, (
+                f"no force_command in the last {1e3 * c.command_timeout:.0f} ms: "
+                "start the controller before arming"
+            )
+        self.mode = Mode.ARMING
+        self._arm_time = now
+        self._arm_request_time = None
+        self.events.append("arming: ARM sent")
+        return True, "arming: ARM sent, force follows force_command once the board confirms"
+
+    def disarm(self, reason: str = "disarm requested") -> tuple[bool, str]:
+        """Back to 0 N and DISARM. A latched fault stays latched."""
+        if self.mode is Mode.FAULT:
+            return True, f"disarmed; latched fault(s) remain: {self.fault_names()}"
+        changed = self.mode is not Mode.DISARMED
+        self.mode = Mode.DISARMED
+        self.out = 0.0
+        self._arm_request_time = None
+        if changed:
+            self._zero_request = True
+            self.events.append(f"disarmed: {reason}")
+        return True, "disarmed"
+
+    def reset(self, now: float) -> tuple[bool, str]:
+        """Clear the latched faults if no cause persists; the driver is then DISARMED."""
+        if self.mode is not Mode.FAULT:
+            return True, f"no latched fault ({self.mode.value})"
+        persist: list[str] = []
+        stale = self.last_frame_time is None or now - self.last_frame_time > (
+            self.config.device_timeout
+        )
+        if stale:
+            persist.append("no fresh device frames: check the board and the link")
+        else:
+            persist += [_STATUS_HINTS[b] for b in Status if b in self.status & STATUS_STOP_BITS]
+        if persist:
+            return False, "cannot reset: " + "; ".join(persist)
+        cleared = self.fault_names()
+        self.faults.clear()
+        self.mode = Mode.DISARMED
+        self.out = 0.0
+        self._arm_request_time = None
+        self.events.append(f"reset: cleared {cleared}")
+        return True, f"cleared {cleared}; disarmed, call ~/arm to drive again"
+
+    def emergency_stop(self, now: float) -> tuple[bool, str]:
+        self._latch(Fault.EMERGENCY_STOP_SERVICE, now, "~/emergency_stop called")
+        return True, "emergency stop: 0 N, DISARM sent, fault latched (~/reset clears it)"
+
+    # --- outputs ------------------------------------------------------------------------
+
+    def output(self, now: float) -> float:
+        """Force to send now [N, SI sign]; advances the slew limiter. 0 unless ARMED."""
+        if self.mode is not Mode.ARMED:
+            self.out = 0.0
+            self._out_time = now
+            return 0.0
+        c = self.config
+        f = self.command
+        if f > c.max_force or f < -c.max_force:
+            f = math.copysign(c.max_force, f)
+            self.counters.saturated_outputs += 1
+        x = self.sample.x if self.sample is not None else 0.0
+        if (x >= c.travel_max and f > 0.0) or (x <= c.travel_min and f < 0.0):
+            self.counters.travel_blocked_outputs += 1
+            f = 0.0
+        else:
+            step = c.max_slew * max(0.0, now - self._out_time)
+            if f > self.out + step:
+                f = self.out + step
+                self.counters.slew_limited_outputs += 1
+            elif f < self.out - step:
+                f = self.out - step
+                self.counters.slew_limited_outputs += 1
+        self.out = f
+        self._out_time = now
+        return f
+
+    def wire_force(self, now: float) -> float:
+        """:meth:`output` in the board's sign convention (``force_sign``)."""
+        return self.config.force_sign * self.output(now)
+
+    def device_arm_request(self, now: float) -> bool | None:
+        """True: send ARM; False: send DISARM; None: nothing to send now. Rate-limited to
+        :data:`ARM_RETRY_INTERVAL` while the board's ARMED bit disagrees with the mode."""
+        want = self.mode in (Mode.ARMING, Mode.ARMED)
+        device_armed = Status.ARMED in self.status
+        if want == device_armed:
+            return None
+        t = self._arm_request_time
+        if t is not None and now - t < ARM_RETRY_INTERVAL:
+            return None
+        self._arm_request_time = now
+        return want
+
+    def take_zero_request(self) -> bool:
+        """True once after a fault or disarm: send 0 N (and DISARM) right away."""
+        z = self._zero_request
+        self._zero_request = False
+        return z
+
+    # --- reporting ----------------------------------------------------------------------
+
+    def fault_names(self) -> str:
+        return ", ".join(f.value for f in self.faults) or "none"
+
+    def drain_events(self) -> list[str]:
+        ev, self.events = self.events, []
+        return ev
+
+    # --- internals ----------------------------------------------------------------------
+
+    def _latch(self, fault: Fault, now: float, reason: str) -> None:
+        if fault in self.faults:
+            return
+        self.faults[fault] = FaultRecord(fault, now, reason)
+        self.counters.fault_trips += 1
+        if fault in WATCHDOG_FAULTS:
+            self.counters.watchdog_trips += 1
+        was = self.mode
+        self.mode = Mode.FAULT
+        self.out = 0.0
+        self._arm_request_time = None
+        self._zero_request = True
+        self.events.append(f"FAULT {fault.value}: {reason} (was {was.value}); 0 N, DISARM")

@@ -1,0 +1,508 @@
+"""``driver`` (node ``crane_driver``): the real testbed behind the simulator's topic contract.
+
+Publishes ``joint_states`` (one per device frame, 1 kHz, stamped with the sample time)
+and subscribes ``force_command``, exactly like ``crane_sim``'s ``sim``, so the controller
+and logger cannot tell which plant runs. The wire protocol is
+``docs/testbed-protocol.md`` (:mod:`crane_sim.testbed_protocol`), over serial (pyserial)
+or UDP; every decision about force is :class:`~crane_control.driver_core.DriverCore`'s.
+
+Threads. Device I/O runs in one reader thread that blocks in ``read`` for at most
+:data:`READ_TIMEOUT` and, per device frame, updates the core, runs the watchdog, sends
+the keep-alive command and publishes the sample. So the safety path (a frame arrives or
+the read times out -> watchdog -> 0 N on the wire) does not wait for the executor, and
+a stalled executor, which stops ``force_command`` from being delivered, trips the
+command watchdog instead of freezing the last force. The executor thread handles
+``force_command`` (forwarded to the board at once while armed: one period less loop
+delay than waiting for the next frame), the services, parameters and /diagnostics.
+One lock serialises the core and the sender, so frames leave in decision order.
+A polled non-blocking socket in a 1 kHz timer would tie the watchdog to the executor,
+the very thing that may be stalled.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import math
+import socket
+import threading
+import time
+from dataclasses import replace
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor, ParameterType
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+
+from crane_control.driver_core import (
+    DRIVER_PARAMS,
+    DriverConfig,
+    DriverCore,
+    DriverParam,
+    Mode,
+    check_param,
+)
+from crane_msgs_py.convert import JointStateWriter
+from crane_msgs_py.params import (
+    LiveParameters,
+    float_descriptor,
+    int_descriptor,
+    string_descriptor,
+)
+from crane_msgs_py.qos import CONTROL_QOS, DIAGNOSTICS_QOS
+from crane_msgs_py.runtime import StartupError, main_for
+from crane_msgs_py.topics import DIAGNOSTICS, FORCE_COMMAND, JOINT_STATES
+from crane_sim.testbed_protocol import (
+    DEVICE_TO_HOST,
+    Arm,
+    DeviceState,
+    Disarm,
+    Heartbeat,
+    Message,
+    MotorCommand,
+    Receiver,
+    Sender,
+    Status,
+)
+
+READ_TIMEOUT = 0.002
+"""Longest the reader blocks without data, so the watchdog runs at >= 500 Hz [s]."""
+
+HEARTBEAT_PERIOD = 0.05
+"""HEARTBEAT interval, sent whatever else is going on [s]."""
+
+SHUTDOWN_REPEATS = 3
+"""0 N + DISARM are sent this many times at shutdown (a lost datagram must not matter)."""
+
+CONNECTION_PARAMS = (
+    "transport",
+    "serial_port",
+    "baud_rate",
+    "udp_host",
+    "udp_port",
+    "udp_local_port",
+)
+
+
+# --- transports -------------------------------------------------------------------------
+
+
+class UdpTransport:
+    """One frame per datagram, to and from the board's address only (connected socket).
+
+    Binds to 127.0.0.1 when the board's address is a loopback one (the emulator), else to
+    every interface, on ``local_port`` (0: any free port; the board answers the source).
+    """
+
+    stream = False
+
+    def __init__(self, host: str, port: int, local_port: int) -> None:
+        try:
+            addr = socket.getaddrinfo(host, port, socket.AF_INET, socket.SOCK_DGRAM)[0][4]
+        except OSError as e:
+            raise StartupError(f"udp_host '{host}' does not resolve: {e}") from e
+        loopback = ipaddress.ip_address(addr[0]).is_loopback
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            # A deep receive queue rides out a stall of this process (1 s of frames).
+            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+            self.sock.bind(("127.0.0.1" if loopback else "0.0.0.0", local_port))
+            self.sock.connect(addr)
+        except OSError as e:
+            self.sock.close()
+            raise StartupError(
+                f"cannot use UDP {addr[0]}:{port} from local port {local_port}: {e}"
+            ) from e
+        self.sock.settimeout(READ_TIMEOUT)
+        self.describe = f"udp {addr[0]}:{port} (local port {self.sock.getsockname()[1]})"
+
+    def read(self) -> list[bytes]:
+        try:
+            out = [self.sock.recv(2048)]
+        except (TimeoutError, ConnectionRefusedError):  # refused: no board there (yet)
+            return []
+        for _ in range(255):  # drain what queued up, without waiting
+            try:
+                out.append(self.sock.recv(2048, socket.MSG_DONTWAIT))
+            except (BlockingIOError, ConnectionRefusedError):
+                break
+        return out
+
+    def write(self, data: bytes) -> None:
+        try:
+            self.sock.send(data)
+        except ConnectionRefusedError:
+            pass  # the board is not listening (yet); the watchdog handles a dead link
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+class SerialTransport:
+    """A byte stream through pyserial (a USB-serial adapter, or a pty from the emulator)."""
+
+    stream = True
+
+    def __init__(self, port: str, baud_rate: int) -> None:
+        import serial  # pyserial; imported here so a UDP-only install need not have it
+
+        self._serial_error = serial.SerialException
+        try:
+            self.ser = serial.Serial(
+                port, baud_rate, timeout=READ_TIMEOUT, write_timeout=0.01, exclusive=True
+            )
+        except (serial.SerialException, OSError, ValueError) as e:
+            raise StartupError(
+                f"cannot open serial port '{port}' at {baud_rate} baud: {e} (is the board "
+                "plugged in, and is your user in the 'dialout' group?)"
+            ) from e
+        self.ser.reset_input_buffer()  # drop whatever queued before we listened
+        self.describe = f"serial {port} @ {baud_rate} baud"
+
+    def read(self) -> list[bytes]:
+        data = self.ser.read(self.ser.in_waiting or 1)
+        return [data] if data else []
+
+    def write(self, data: bytes) -> None:
+        self.ser.write(data)
+
+    def close(self) -> None:
+        self.ser.close()
+
+
+# --- the node ---------------------------------------------------------------------------
+
+
+def _descriptor(spec: DriverParam) -> ParameterDescriptor:
+    text = spec.description + (" (only while disarmed)" if spec.calibration else "")
+    if spec.kind == "float":
+        return float_descriptor(text, spec.unit, spec.lo, spec.hi)
+    if spec.kind == "int":
+        return int_descriptor(text, spec.unit, int(spec.lo), int(spec.hi))
+    return ParameterDescriptor(  # a sign: -1 or +1 (range -1..1 in steps of 2)
+        type=ParameterType.PARAMETER_INTEGER,
+        description=text,
+        integer_range=[IntegerRange(from_value=-1, to_value=1, step=2)],
+    )
+
+
+def _check_connection(name: str, value: object) -> str:
+    if name == "transport" and value not in ("serial", "udp"):
+        return f"transport must be 'serial' or 'udp', got {value!r}"
+    if name in ("udp_port",) and not (isinstance(value, int) and 1 <= value <= 65535):
+        return f"{name} must be a port in 1..65535, got {value!r}"
+    if name == "udp_local_port" and not (isinstance(value, int) and 0 <= value <= 65535):
+        return f"udp_local_port must be 0 (any) or a port in 1..65535, got {value!r}"
+    if name == "baud_rate" and not (isinstance(value, int) and value > 0):
+        return f"baud_rate must be > 0, got {value!r}"
+    if name in ("serial_port", "udp_host") and not (isinstance(value, str) and value):
+        return f"{name} must not be empty"
+    return ""
+
+
+class DriverNode(Node):
+    """The hardware driver. See the module docstring; parameters in ``docs/driver.md``."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("crane_driver", **kwargs)
+        self._lock = threading.Lock()
+        self._core: DriverCore | None = None  # None while parameters are being declared
+        self.params = LiveParameters(self, self._validate, self._apply)
+        conn = self._declare_connection()
+        values = {
+            s.name: self.params.declare(s.name, s.default, _descriptor(s)) for s in DRIVER_PARAMS
+        }
+        config = DriverConfig(**values)  # type: ignore[arg-type]
+        reason = config.validate()
+        if reason:
+            raise StartupError(reason)
+        self._core = DriverCore(config, time.monotonic())
+
+        if conn["transport"] == "udp":
+            self._transport = UdpTransport(
+                conn["udp_host"], conn["udp_port"], conn["udp_local_port"]
+            )
+        else:
+            self._transport = SerialTransport(conn["serial_port"], conn["baud_rate"])
+        self._receiver = Receiver(DEVICE_TO_HOST, stream=self._transport.stream)
+        self._sender = Sender()
+        self._sent_since_frame = False
+        self._last_heartbeat = -math.inf
+        self._last_force_sent = 0.0  # [N] wire
+        self._read_errors = 0
+        self._write_errors = 0
+        self._last_io_error = ""
+        self._diag_prev = (time.monotonic(), 0, 0)
+
+        self._writer = JointStateWriter()
+        self._pub = self.create_publisher(JointState, JOINT_STATES, CONTROL_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
+        self.create_subscription(Float64, FORCE_COMMAND, self._on_force, CONTROL_QOS)
+        self.create_service(Trigger, "~/arm", self._srv(lambda c, t: c.arm(t)))
+        self.create_service(Trigger, "~/disarm", self._srv(lambda c, t: c.disarm()))
+        self.create_service(Trigger, "~/reset", self._srv(lambda c, t: c.reset(t)))
+        self.create_service(
+            Trigger, "~/emergency_stop", self._srv(lambda c, t: c.emergency_stop(t))
+        )
+        self.create_timer(1.0, self._publish_diagnostics)
+
+        with self._lock:  # whatever a previous host left behind: 0 N, disarmed
+            self._send(MotorCommand(0.0))
+            self._send(Disarm())
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._io_loop, name="crane_driver_io", daemon=True)
+        self._thread.start()
+        self.get_logger().info(
+            f"driver on {self._transport.describe}: disarmed, sending 0 N; call ~/arm to drive"
+        )
+
+    # --- parameters ---------------------------------------------------------------------
+
+    def _declare_connection(self) -> dict:
+        p = self.params
+        return {
+            "transport": p.declare(
+                "transport",
+                "serial",
+                string_descriptor("link to the board", ("serial", "udp"), read_only=True),
+            ),
+            "serial_port": p.declare(
+                "serial_port",
+                "/dev/ttyUSB0",
+                string_descriptor("serial device of the board", read_only=True),
+            ),
+            "baud_rate": p.declare(
+                "baud_rate",
+                921600,
+                int_descriptor("serial speed (>= 460800 for 1 kHz)", "baud", 1, 20000000, True),
+            ),
+            "udp_host": p.declare(
+                "udp_host", "127.0.0.1", string_descriptor("board address", read_only=True)
+            ),
+            "udp_port": p.declare(
+                "udp_port", 50500, int_descriptor("board UDP port", "port", 1, 65535, True)
+            ),
+            "udp_local_port": p.declare(
+                "udp_local_port",
+                0,
+                int_descriptor("our UDP port (0: any free port)", "port", 0, 65535, True),
+            ),
+        }
+
+    def _validate(self, values: dict[str, object]) -> str:
+        driver = {}
+        for name, v in values.items():
+            if name in CONNECTION_PARAMS:
+                reason = _check_connection(name, v)
+                if reason:
+                    return reason
+            elif name != "use_sim_time":
+                driver[name] = v
+        if self._core is None:  # declaring: one name at a time, cross-checks come after
+            for name, v in driver.items():
+                reason = check_param(name, v)
+                if reason:
+                    return reason
+            return ""
+        with self._lock:
+            return self._core.check_update(driver)
+
+    def _apply(self, values: dict[str, object]) -> None:
+        if self._core is None:
+            return
+        driver = {n: v for n, v in values.items() if n in DriverConfig.__dataclass_fields__}
+        if driver:
+            with self._lock:
+                self._core.set_config(replace(self._core.config, **driver))
+
+    # --- device I/O (reader thread) -----------------------------------------------------
+
+    def _io_loop(self) -> None:
+        t = self._transport
+        core = self._core
+        while not self._stop.is_set():
+            try:
+                chunks = t.read()
+            except Exception as e:  # a pulled USB cable, a closed socket: keep watching
+                chunks = []
+                self._read_errors += 1
+                self._last_io_error = f"read: {e}"
+                time.sleep(READ_TIMEOUT)
+            now = time.monotonic()
+            host_ns = self.get_clock().now().nanoseconds
+            samples = []
+            with self._lock:
+                for data in chunks:
+                    for r in self._receiver.feed(data):
+                        if isinstance(r.msg, DeviceState):
+                            samples.append(core.on_device_state(r.msg, now, host_ns))
+                core.tick(now)
+                self._after_change(now)
+                if samples:
+                    if not self._sent_since_frame:  # keep-alive: >= 1 command per period
+                        self._send_force(core.wire_force(now))
+                    self._sent_since_frame = False
+                if now - self._last_heartbeat >= HEARTBEAT_PERIOD:
+                    self._last_heartbeat = now
+                    self._send(Heartbeat(int(now * 1000)))
+                events = core.drain_events()
+            for s in samples:
+                self._pub.publish(
+                    self._writer.write(s.stamp_ns, s.x, s.x_dot, s.theta, s.theta_dot, s.force)
+                )
+            self._log(events)
+
+    # --- executor callbacks -------------------------------------------------------------
+
+    def _on_force(self, msg: Float64) -> None:
+        now = time.monotonic()
+        with self._lock:
+            core = self._core
+            core.on_force_command(msg.data, now)
+            if core.mode is Mode.ARMED:
+                self._send_force(core.wire_force(now))
+            self._after_change(now)
+            events = core.drain_events()
+        self._log(events)
+
+    def _srv(self, action):
+        def handler(request, response):
+            now = time.monotonic()
+            with self._lock:
+                ok, message = action(self._core, now)
+                self._after_change(now)
+                events = self._core.drain_events()
+            self._log(events)
+            response.success, response.message = ok, message
+            return response
+
+        return handler
+
+    def _publish_diagnostics(self) -> None:
+        now = time.monotonic()
+        with self._lock:
+            core = self._core
+            cc, lc = core.counters, self._receiver.counters
+            mode, faults = core.mode, list(core.faults.values())
+            status, sample = core.status, core.sample
+            last_frame, out = core.last_frame_time, core.out
+            t0, frames0, cmds0 = self._diag_prev
+            self._diag_prev = (now, cc.frames, cc.commands)
+            values = {
+                "mode": mode.value,
+                "faults": core.fault_names(),
+                "fault_reasons": "; ".join(f"{f.fault.value}: {f.reason}" for f in faults),
+                "device_status": ", ".join(b.name for b in Status if b in status) or "none",
+                "loop_rate_hz": f"{(cc.frames - frames0) / max(now - t0, 1e-9):.1f}",
+                "command_rate_hz": f"{(cc.commands - cmds0) / max(now - t0, 1e-9):.1f}",
+                "device_frame_age_ms": "none"
+                if last_frame is None
+                else f"{1e3 * (now - last_frame):.1f}",
+                "force_out_n": f"{out:.3f}",
+                "applied_force_n": "none" if sample is None else f"{sample.force:.3f}",
+                "x_m": "none" if sample is None else f"{sample.x:.5f}",
+                "theta_rad": "none" if sample is None else f"{sample.theta:.5f}",
+                "bad_checksums": lc.bad_checksum,
+                "bad_headers": lc.bad_header,
+                "bad_versions": lc.bad_version,
+                "unknown_types": lc.unknown_type,
+                "bad_lengths": lc.bad_length,
+                "invalid_payloads": lc.invalid_payload,
+                "garbage_bytes": lc.garbage_bytes,
+                "dropped_frames": lc.dropped,
+                "out_of_order_frames": lc.out_of_order,
+                "sequence_restarts": lc.seq_restarts,
+                "frames_ok": lc.frames_ok,
+                "watchdog_trips": cc.watchdog_trips,
+                "fault_trips": cc.fault_trips,
+                "nonfinite_commands": cc.nonfinite_commands,
+                "saturated_outputs": cc.saturated_outputs,
+                "travel_blocked_outputs": cc.travel_blocked_outputs,
+                "slew_limited_outputs": cc.slew_limited_outputs,
+                "device_restarts": cc.device_restarts,
+                "arms": cc.arms,
+                "read_errors": self._read_errors,
+                "write_errors": self._write_errors,
+                "last_io_error": self._last_io_error or "none",
+            }
+        if mode is Mode.FAULT:
+            level, text = DiagnosticStatus.ERROR, f"fault: {values['faults']}"
+        elif last_frame is None:
+            level, text = DiagnosticStatus.WARN, "no device frame yet"
+        elif now - last_frame > core.config.device_timeout:
+            level, text = DiagnosticStatus.WARN, "device frames stale"
+        else:
+            level, text = DiagnosticStatus.OK, mode.value
+        st = DiagnosticStatus(
+            level=level,
+            name=f"{self.get_name()}: testbed",
+            message=text,
+            hardware_id=self._transport.describe,
+            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()],
+        )
+        arr = DiagnosticArray(status=[st])
+        arr.header.stamp = self.get_clock().now().to_msg()
+        self._diag_pub.publish(arr)
+
+    # --- sending (caller holds the lock) ------------------------------------------------
+
+    def _send(self, msg: Message) -> None:
+        _, data = self._sender.frame(msg)
+        try:
+            self._transport.write(data)
+        except Exception as e:  # the watchdog on the board handles a link that is gone
+            self._write_errors += 1
+            self._last_io_error = f"write: {e}"
+
+    def _send_force(self, wire_force: float) -> None:
+        self._send(MotorCommand(wire_force))
+        self._last_force_sent = wire_force
+        self._sent_since_frame = True
+
+    def _after_change(self, now: float) -> None:
+        """0 N at once after a fault or disarm; ARM / DISARM when the board disagrees."""
+        core = self._core
+        if core.take_zero_request():
+            self._send_force(0.0)
+        req = core.device_arm_request(now)
+        if req is not None:
+            self._send(Arm() if req else Disarm())
+
+    def _log(self, events: list[str]) -> None:
+        log = self.get_logger()
+        for e in events:
+            (log.error if e.startswith("FAULT") else log.info)(e)
+
+    # --- life cycle ---------------------------------------------------------------------
+
+    def on_shutdown(self) -> None:
+        """Called by the runtime before the node is destroyed: 0 N and DISARM, then stop."""
+        if self._core is None or not hasattr(self, "_thread"):
+            return
+        with self._lock:
+            self._core.disarm("driver shutting down")
+            self._core.take_zero_request()
+            for _ in range(SHUTDOWN_REPEATS):
+                self._send_force(0.0)
+                self._send(Disarm())
+        self._stop_io()
+        self.get_logger().info("driver stopped: 0 N and DISARM sent")
+
+    def _stop_io(self) -> None:
+        if not hasattr(self, "_thread"):
+            return
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=1.0)
+        try:
+            self._transport.close()
+        except Exception:
+            pass
+
+    def destroy_node(self) -> None:
+        self._stop_io()
+        super().destroy_node()
+
+
+main = main_for(DriverNode)

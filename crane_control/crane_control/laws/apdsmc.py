@@ -1,0 +1,247 @@
+"""The adaptive PD sliding-mode controller (APD-SMC) of the paper, eqs. (7)-(19)."""
+
+from __future__ import annotations
+
+import math
+
+from crane_control.laws.base import GainSpec
+from crane_control.laws.common import TRANSFER_TAU, CachedLaw, check_option
+from crane_sim.model import PlantState
+
+
+class APDSMCLaw(CachedLaw):
+    r"""APD-SMC, eqs. (7)-(19), with the paper's sign and initial-condition gaps resolved.
+
+    Signals (paper symbols; state x [m], x_dot [m/s], theta [rad], theta_dot [rad/s]):
+
+    .. math::
+
+        \xi_x = x - \gamma \int\theta\,dt                                   \quad (7)
+
+        e_\xi = \xi_x - p_d                                                  \quad (12)
+
+        s = \dot e_\xi - \alpha\dot\theta = \dot x - \gamma\theta - \alpha\dot\theta
+                                                                            \quad (8),(13)
+
+        \omega = [-(\gamma+\alpha)\dot\theta,\; -\tanh(\dot x/\varepsilon),\;
+                  |\dot x|\dot x]^T                                          \quad (15)
+
+        F = -k_d s - k_p \int s\,dt - k_s \tanh(s) - \omega^T\hat P          \quad (19)
+
+        \dot{\hat P} = +\sigma^{-1}\omega s,\quad \hat P(0) = 0              \quad (18)
+
+    Decisions where the paper is wrong or silent:
+
+    1. **Sign of the estimate.** As printed, (19) adds ``+omega^T P_hat`` and (18) updates
+       with ``-sigma^-1 omega s``; then P_hat converges toward ``-P``. Here both signs are
+       flipped, which gives the identical closed loop (substitute P_hat -> -P_hat) and
+       makes P_hat estimate P = [m_x + m_p, f0rx, k_rx] of (16) itself: with (14),
+       ``-omega^T P`` is exactly the term that cancels ``-(gamma + alpha)(m_x + m_p)
+       theta_dot - f_rx``, and the Lyapunov derivative (24) keeps its cancellation with
+       P_tilde = P - P_hat (22).
+    2. **Initial condition of int(s).** The proof's (29) needs ``int(s) = 0  =>
+       x - p_d - gamma*int(theta) = 0``, i.e. ``int s dt = e_xi - alpha*theta``. The
+       integral of s from zero would lose p_d (s does not contain it) and the trolley would
+       never be sent to the target. So int(s) is not integrated separately: it is
+       computed each step as ``x - gamma*int(theta) - p_d - alpha*theta`` from the one
+       integrator the law keeps, int(theta) (trapezoidal rule over the samples).
+    3. **Initial condition of int(theta).** (31) uses ``int theta dt = -(l/g) theta_dot -
+       x_dot/g``, which holds from a state at rest with int(theta)(0) = 0 but not from a
+       moving start: integrating the linearised swing equation (30) gives
+       ``g int(theta) + l theta_dot + x_dot = const``, and the law comes to rest at
+       ``x = p_d + gamma * int(theta)``. ``reset`` therefore sets
+       ``int(theta) = -(l theta_dot + x_dot)/g`` (nominal l, g; 0 from rest, as in the
+       paper), so the trolley goes to p_d from any start, not to p_d plus
+       ``gamma (l theta_dot(0) + x_dot(0))/g`` (16 cm for x_dot(0) = 0.2 m/s).
+    4. **tanh or sign.** tanh(s) of (19) by default; ``use_sign = 1`` selects sign(s) of
+       (17) for the chattering comparison (sign(0) = 0). GainSpec holds floats only, so the
+       option is a float that must be exactly 0.0 or 1.0.
+    5. **epsilon** in omega_2 is the controller's nominal ``plant.friction_epsilon``.
+    6. **sigma** is the diagonal of the 3x3 update gain matrix (a 3-vector, each > 0);
+       (18) uses its inverse. With sigma = 20 the adaptation is slow (rate 0.05).
+    7. **Bound on P_hat** (ours): after each update every element is clipped to
+       ``[-p_hat_limit_i, +p_hat_limit_i]``. For a diagonal sigma this box projection
+       never increases ``P_tilde^T sigma P_tilde`` while the true P lies inside the box, so
+       (24) still holds; it keeps P_hat finite whatever the input. An update that would be
+       non-finite (a non-finite sample) is skipped, so one bad sample cannot poison the
+       estimate or int(theta); the force for it is then non-finite and the loop sends 0 N.
+    8. **The printed gains** of (24): the proof writes ``-k_p s^2``; with (19) it is
+       ``-k_d s^2`` (k_d multiplies s). Both must be > 0; validation requires it.
+    9. **set_target** keeps P_hat (the plant has not changed) and int(theta) (it is
+       already consistent with (31)); only p_d changes, so int(s) shifts by the change of
+       target and the force steps by ``k_p * (new - old)`` -- the start of a new move.
+    10. **Law switch**: ``switch_in`` = ``reset`` (P_hat = 0, int(theta) anchored as in 3)
+        plus the fading transfer bias of :mod:`crane_control.laws.common`. An offset of
+        int(theta) could make the first force equal the last one too, but would move the
+        final position by ``gamma * offset``; see that module.
+
+    Friction: at rest the law is a PD on ``e_xi - alpha*theta``, not an integral on the
+    position error; Coulomb friction is overcome only while
+    ``|k_p int(s) + omega^T P_hat| > f0rx``, so the trolley comes to rest (creeps, with the
+    tanh friction of (3)) within about f0rx/k_p of p_d + gamma*int(theta). Nothing here
+    removes that error; it is the paper's law.
+    """
+
+    name = "apdsmc"
+    GAINS = (
+        GainSpec("k_p", 50.0, "N/m", "gain on int(s), eq. (19)", 0.0, 1e4, strict_lo=True),
+        GainSpec("k_d", 6.0, "N s/m", "gain on s, eq. (19)", 0.0, 1e4, strict_lo=True),
+        GainSpec("k_s", 10.0, "N", "sliding-mode gain on tanh(s), eq. (19)", 0.0, 1e3),
+        GainSpec("gamma", 8.0, "m/(rad s)", "coupling gain of xi_x, eq. (7)", 0.0, 1e3),
+        GainSpec("alpha", 10.0, "m/rad", "sliding constant, eq. (13)", 0.0, 1e3),
+        GainSpec(
+            "sigma",
+            (20.0, 20.0, 20.0),
+            "diag; units of P_i^2 per (N m/s) s",
+            "diagonal of the update gain matrix; eq. (18) uses its inverse",
+            0.0,
+            1e6,
+            strict_lo=True,
+        ),
+        GainSpec(
+            "p_hat_limit",
+            (50.0, 50.0, 50.0),
+            "kg, N, N s^2/m^2",
+            "bound |P_hat_i| <= limit_i (box projection, not in the paper)",
+            0.0,
+            1e6,
+            strict_lo=True,
+        ),
+        GainSpec(
+            "use_sign",
+            0.0,
+            "0/1",
+            "0: tanh(s) of eq. (19); 1: sign(s) of eq. (17)",
+            0.0,
+            1.0,
+        ),
+        TRANSFER_TAU,
+    )
+    labels = (
+        "s_mps",
+        "int_s_m",
+        "int_theta_rads",
+        "e_xi_m",
+        "P_hat_1_kg",
+        "P_hat_2_n",
+        "P_hat_3_ns2pm2",
+        "f_transfer_n",
+    )
+
+    @classmethod
+    def validate(cls, gains):
+        reason = super().validate(gains)
+        if reason:
+            return reason
+        if "use_sign" in gains:
+            return check_option(
+                "use_sign", gains["use_sign"], "0 = tanh(s), eq. (19); 1 = sign(s), eq. (17)"
+            )
+        return ""
+
+    def __init__(self, gains=None, plant=None) -> None:
+        self._int_theta = 0.0  # [rad s]
+        self._th_prev = 0.0  # [rad]
+        self._p1 = self._p2 = self._p3 = 0.0  # P_hat: [kg], [N], [N s^2/m^2]
+        self._rec = (0.0,) * len(self.labels)
+        super().__init__(gains, plant)
+
+    def _cache(self) -> None:
+        g = self.gains
+        sig = g["sigma"]
+        lim1, lim2, lim3 = g["p_hat_limit"]
+        # One tuple, unpacked once per update: cheaper than a dozen attribute loads.
+        self._c = (
+            g["k_p"],
+            g["k_d"],
+            g["k_s"],
+            g["gamma"],
+            g["alpha"],
+            1.0 / sig[0],  # sigma^-1 of eq. (18)
+            1.0 / sig[1],
+            1.0 / sig[2],
+            lim1,
+            lim2,
+            lim3,
+            self.plant.friction_epsilon,  # decision 5
+            g["use_sign"] == 1.0,
+        )
+        p = self.plant
+        self._l_over_g = p.cable_length / p.gravity
+        self._inv_g = 1.0 / p.gravity
+        # A smaller limit applies at once.
+        self._p1 = min(max(self._p1, -lim1), lim1)
+        self._p2 = min(max(self._p2, -lim2), lim2)
+        self._p3 = min(max(self._p3, -lim3), lim3)
+
+    @property
+    def p_hat(self) -> tuple[float, float, float]:
+        """The estimate of P = [m_x + m_p, f0rx, k_rx], eq. (16): [kg, N, N s^2/m^2]."""
+        return (self._p1, self._p2, self._p3)
+
+    def set_p_hat(self, p_hat: tuple[float, float, float]) -> None:
+        """Preset the estimate (a warm start from an earlier run, or a test), clipped to
+        ``p_hat_limit``; the next ``reset`` returns it to 0 as the paper's P_hat(0) = 0."""
+        p1, p2, p3 = (float(v) for v in p_hat)
+        if not all(math.isfinite(v) for v in (p1, p2, p3)):
+            raise ValueError(f"P_hat must be finite, got {p_hat!r}")
+        lim1, lim2, lim3 = self._c[8:11]
+        self._p1 = min(max(p1, -lim1), lim1)
+        self._p2 = min(max(p2, -lim2), lim2)
+        self._p3 = min(max(p3, -lim3), lim3)
+
+    def reset(self, state: PlantState, target: float) -> None:
+        """New move: P_hat = 0 (paper), int(theta) anchored per decision 3, no bias."""
+        self.target = target
+        # Decision 3: int(theta)(0) = -(l theta_dot + x_dot)/g, 0 from rest (eq. 31).
+        self._int_theta = -(self._l_over_g * state.theta_dot + self._inv_g * state.x_dot)
+        self._th_prev = state.theta
+        self._p1 = self._p2 = self._p3 = 0.0
+        self._bias = 0.0
+
+    def set_target(self, state: PlantState, target: float) -> None:
+        """New p_d while running: keep P_hat and int(theta) (decision 9)."""
+        self.target = target
+
+    def update(self, state: PlantState, dt: float) -> float:
+        x, v, th, w = state
+        kp, kd, ks, gamma, alpha, is1, is2, is3, lim1, lim2, lim3, eps, use_sign = self._c
+        I = self._int_theta
+        p1, p2, p3 = self._p1, self._p2, self._p3
+        s = v - gamma * th - alpha * w  # eqs. (8), (13)
+        om1 = -(gamma + alpha) * w  # eq. (15)
+        om2 = -math.tanh(v / eps)
+        om3 = abs(v) * v
+        if dt > 0.0:
+            I_new = I + 0.5 * dt * (th + self._th_prev)  # int(theta), trapezoidal
+            # eq. (18), sign flipped (decision 1); then the box projection (decision 7)
+            q1 = p1 + dt * is1 * om1 * s
+            q2 = p2 + dt * is2 * om2 * s
+            q3 = p3 + dt * is3 * om3 * s
+            # x - x == 0 only for finite x: a bad sample must not poison the integrators
+            if (I_new + q1 + q2 + q3) - (I_new + q1 + q2 + q3) == 0.0:
+                I = self._int_theta = I_new
+                p1 = self._p1 = lim1 if q1 > lim1 else (-lim1 if q1 < -lim1 else q1)
+                p2 = self._p2 = lim2 if q2 > lim2 else (-lim2 if q2 < -lim2 else q2)
+                p3 = self._p3 = lim3 if q3 > lim3 else (-lim3 if q3 < -lim3 else q3)
+        if th - th == 0.0:
+            self._th_prev = th
+        e_xi = x - gamma * I - self.target  # eqs. (7), (12)
+        int_s = e_xi - alpha * th  # decision 2: the initial condition of eq. (29)
+        if use_sign:
+            sw = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)  # eq. (17)
+        else:
+            sw = math.tanh(s)  # eq. (19)
+        b = self._transfer(dt) if self._bias else 0.0
+        f = (
+            -kd * s
+            - kp * int_s
+            - ks * sw
+            - (om1 * p1 + om2 * p2 + om3 * p3)  # -omega^T P_hat (decision 1)
+            + b
+        )
+        self._rec = (s, int_s, I, e_xi, p1, p2, p3, b)
+        return f
+
+    def record(self) -> tuple[float, ...]:
+        return self._rec

@@ -1,0 +1,321 @@
+"""The simulator's stepping logic without ROS: state, held force, command timeout, time.
+
+:class:`Plant` is what the ``crane_sim`` node wraps. It owns the crane state, the physical
+parameters, the zero-order hold of the latest force command, the command-timeout watchdog,
+the payload disturbance schedule, resets and kicks, and the plant time. The node only
+translates messages into calls and decides *when* to step (the wall clock in ``realtime``
+mode, the controller's answer in ``lockstep`` mode). Plain floats on the per-step path.
+
+Time
+----
+The plant time ``t`` [s] is ``steps * dt``: it restarts at 0 on :meth:`Plant.reset`, and
+the disturbance window is measured on it. The command timeout is measured on a second
+step counter that never restarts, so a reset does not make an old command look fresh.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import replace
+
+from crane_sim.model import (
+    PARAM_UNITS,
+    REST,
+    CraneParams,
+    PayloadPulse,
+    PlantState,
+    kick,
+    rk4_step,
+    validate_params,
+)
+
+MODES = ("realtime", "lockstep")
+"""Clock modes of the simulator node (parameter ``mode``)."""
+
+_FINITE = {
+    # name: (unit, lower bound or None, bound is inclusive)
+    "rate": ("Hz", 0.0, False),
+    "command_timeout": ("s", 0.0, True),
+    "max_catch_up": ("s", 0.0, True),
+    "initial_x": ("m", None, True),
+    "initial_x_dot": ("m/s", None, True),
+    "initial_theta": ("rad", None, True),
+    "initial_theta_dot": ("rad/s", None, True),
+    "disturbance_force": ("N", None, True),
+    "disturbance_start": ("s", 0.0, True),
+    "disturbance_end": ("s", 0.0, True),
+    "kick_theta_dot": ("rad/s", None, True),
+}
+_COUNTS = {"lockstep_steps": 0, "lockstep_min_subscribers": 0, "ticks_per_step": 1}
+
+
+def validate_settings(
+    proposed: Mapping[str, object], current: Mapping[str, object] | None = None
+) -> str:
+    """Check proposed simulator settings by name; ``current`` holds the values in force.
+
+    Returns a reason a user can act on, or "" when the proposal is acceptable. The crane's
+    physical parameters go through :func:`crane_sim.model.validate_params`; names this
+    function does not know (rclpy's ``use_sim_time``, say) are accepted.
+    """
+    reason = validate_params({k: v for k, v in proposed.items() if k in PARAM_UNITS})
+    if reason:
+        return reason
+    for name, v in proposed.items():
+        if name in _FINITE:
+            unit, lo, inclusive = _FINITE[name]
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                return f"{name} must be a number [{unit}], got {v!r}"
+            if not math.isfinite(v):
+                return f"{name} must be finite [{unit}], got {v!r}"
+            if lo is not None and (v < lo or (v == lo and not inclusive)):
+                return f"{name} must be {'>=' if inclusive else '>'} {lo:g} {unit}, got {v!r}"
+        elif name in _COUNTS:
+            if isinstance(v, bool) or not isinstance(v, int) or v < _COUNTS[name]:
+                return f"{name} must be an integer >= {_COUNTS[name]}, got {v!r}"
+        elif name == "mode" and v not in MODES:
+            return f"mode must be one of {', '.join(MODES)}, got {v!r}"
+    merged = {**(current or {}), **proposed}
+    if "disturbance_start" in merged and "disturbance_end" in merged:
+        start, end = merged["disturbance_start"], merged["disturbance_end"]
+        if end < start:
+            return (
+                f"disturbance_end ({end:g} s) must be >= disturbance_start ({start:g} s); "
+                "set both in one request, or move the end first"
+            )
+    return ""
+
+
+class Plant:
+    """The simulated crane between two samples.
+
+    Parameters
+    ----------
+    params : CraneParams
+        Physical parameters (validated).
+    dt : float
+        Step [s], > 0.
+    initial : PlantState
+        State after construction and after every :meth:`reset`.
+    command_timeout : float
+        [s]; when the latest valid command is older than this (in plant time), the applied
+        force is 0. 0 disables the timeout (the last command is held for ever). Before the
+        first command the applied force is 0 and :attr:`timed_out` is True.
+    disturbance : PayloadPulse
+        Horizontal force on the payload, scheduled on the plant time ``t``.
+    kick_size : float
+        [rad/s] added to the swing rate by :meth:`kick`.
+
+    Notes
+    -----
+    Samples come from :meth:`advance`: the first call after construction or a reset yields
+    the initial state without stepping (effort 0); every later call steps by ``dt`` with the
+    applied force held over the step and returns that force, which is what the sample
+    reports as its effort.
+    """
+
+    def __init__(
+        self,
+        params: CraneParams | None = None,
+        dt: float = 1e-3,
+        initial: PlantState = REST,
+        command_timeout: float = 0.05,
+        disturbance: PayloadPulse | None = None,
+        kick_size: float = 0.1,
+    ) -> None:
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt must be a finite time > 0 s, got {dt!r}")
+        reason = validate_settings(
+            {
+                "command_timeout": command_timeout,
+                "kick_theta_dot": kick_size,
+                "initial_x": initial.x,
+                "initial_x_dot": initial.x_dot,
+                "initial_theta": initial.theta,
+                "initial_theta_dot": initial.theta_dot,
+            }
+        )
+        if reason:
+            raise ValueError(reason)
+        self.params = (params or CraneParams()).checked()
+        self.dt = float(dt)
+        self.initial = PlantState(*(float(v) for v in initial))
+        self.command_timeout = float(command_timeout)
+        self.disturbance = disturbance or PayloadPulse()
+        self.kick_size = float(kick_size)
+        self.state = self.initial
+        self.steps = 0  # since construction or the last reset
+        self.steps_total = 0  # never restarts: the clock of the command timeout
+        self.held_force = 0.0  # [N] latest valid command
+        self.commands_received = 0
+        self.commands_ignored = 0  # non-finite commands, never applied
+        self._command_step: int | None = None  # steps_total when the latest command came
+        self._fresh = True  # the next sample is the initial state, not a step
+
+    # --- time -----------------------------------------------------------------------------
+
+    @property
+    def t(self) -> float:
+        """Plant time [s] of the current state, since construction or the last reset."""
+        return self.steps * self.dt
+
+    # --- commands -------------------------------------------------------------------------
+
+    def command(self, force: float) -> bool:
+        """Hold ``force`` [N] from the next step on. A non-finite force is ignored (counted
+        in :attr:`commands_ignored`, the previous command stays held); returns whether it
+        was accepted."""
+        if not math.isfinite(force):
+            self.commands_ignored += 1
+            return False
+        self.held_force = float(force)
+        self.commands_received += 1
+        self._command_step = self.steps_total
+        return True
+
+    @property
+    def command_age(self) -> float | None:
+        """Plant time [s] since the latest valid command, None if none came yet."""
+        if self._command_step is None:
+            return None
+        return (self.steps_total - self._command_step) * self.dt
+
+    @property
+    def timed_out(self) -> bool:
+        """True when the next step applies 0 N because no command is recent enough."""
+        age = self.command_age
+        if age is None:
+            return True
+        return self.command_timeout > 0.0 and age > self.command_timeout
+
+    def applied_force(self) -> float:
+        """Force [N] the next step applies: the held command, or 0 after a timeout."""
+        return 0.0 if self.timed_out else self.held_force
+
+    # --- stepping -------------------------------------------------------------------------
+
+    def advance(self) -> float:
+        """Produce the next sample in :attr:`state`; returns its effort [N], the force
+        applied during the step that produced it (0 for the initial state)."""
+        if self._fresh:
+            self._fresh = False
+            return 0.0
+        force = self.applied_force()
+        f_d = self.disturbance(self.steps * self.dt)
+        self.state = rk4_step(self.state, force, self.dt, self.params, f_d)
+        self.steps += 1
+        self.steps_total += 1
+        return force
+
+    def stop(self) -> float:
+        """Drop the held command (0 N from now on) and produce one last sample, as
+        :meth:`advance` does; returns its effort (0)."""
+        self.held_force = 0.0
+        self._command_step = None
+        return self.advance()
+
+    # --- disturbances and resets ----------------------------------------------------------
+
+    def kick(self, delta_theta_dot: float | None = None) -> PlantState:
+        """Add ``delta_theta_dot`` [rad/s] (default :attr:`kick_size`) to the swing rate of
+        the current state; the next step starts from the kicked state."""
+        d = self.kick_size if delta_theta_dot is None else float(delta_theta_dot)
+        if not math.isfinite(d):
+            raise ValueError(f"a kick must be a finite swing rate [rad/s], got {d!r}")
+        self.state = kick(self.state, d)
+        return self.state
+
+    def reset(self) -> None:
+        """Back to :attr:`initial`; the plant time restarts at 0 and the next sample is the
+        initial state. The held command and its age are kept (the controller keeps
+        running)."""
+        self.state = self.initial
+        self.steps = 0
+        self._fresh = True
+
+    def disturbance_active(self) -> bool:
+        """True when the next step applies a non-zero payload force."""
+        return self.disturbance(self.steps * self.dt) != 0.0
+
+    def set_params(self, **changes: float) -> None:
+        """Change physical parameters by name (validated; ValueError with the reason)."""
+        self.params = replace(self.params, **changes).checked()
+
+
+class SampleClock:
+    """Stamps of the samples and, in realtime mode, their deadlines (integer ns).
+
+    Sample ``n`` (counted from :meth:`start`) has the stamp
+    ``t0_stamp + round(n * 1e9 / rate)`` and the deadline ``t0_mono + round(n * 1e9 / rate)``
+    on a monotonic clock, so consecutive stamps are one step apart (to the nanosecond for
+    rates that do not divide 1e9) and never drift from ``n * dt``.
+
+    Parameters
+    ----------
+    rate : float
+        Samples per second [Hz], > 0.
+    max_catch_up_steps : int
+        Realtime: a backlog of more samples than this is not caught up (see :meth:`due`).
+    steps_per_tick : int
+        Realtime: at most this many samples per call of :meth:`due`.
+    """
+
+    def __init__(self, rate: float, max_catch_up_steps: int = 250, steps_per_tick: int = 4):
+        if not (isinstance(rate, (int, float)) and math.isfinite(rate) and rate > 0.0):
+            raise ValueError(f"rate must be a finite rate > 0 Hz, got {rate!r}")
+        self.period_ns = 1e9 / rate
+        self.max_catch_up_steps = max(1, int(max_catch_up_steps))
+        self.steps_per_tick = max(1, int(steps_per_tick))
+        self.n = 0  # samples taken since the time base was (re)set
+        self.t0_stamp_ns = 0
+        self.t0_mono_ns: int | None = None
+        self.overruns = 0
+        self.skipped_steps = 0
+        self.max_late_ns = 0  # worst lateness seen by due() [ns]; the caller may zero it
+
+    def offset_ns(self, n: int) -> int:
+        return round(n * self.period_ns)
+
+    def start(self, mono_ns: int, stamp_ns: int) -> None:
+        """Realtime: sample 0 is due at ``mono_ns`` and is stamped ``stamp_ns``."""
+        self.t0_mono_ns = int(mono_ns)
+        self.t0_stamp_ns = int(stamp_ns)
+        self.n = 0
+
+    @property
+    def started(self) -> bool:
+        return self.t0_mono_ns is not None
+
+    def take(self) -> int:
+        """The stamp [ns] of the next sample; counts it."""
+        stamp = self.t0_stamp_ns + self.offset_ns(self.n)
+        self.n += 1
+        return stamp
+
+    def due(self, mono_ns: int) -> int:
+        """Realtime: how many samples to produce now (then :meth:`take` each).
+
+        Every sample whose deadline has passed is due, at most ``steps_per_tick`` per call,
+        so a backlog is worked off over several calls. A backlog of more than
+        ``max_catch_up_steps`` is dropped instead: one overrun is counted, the skipped
+        samples are added to :attr:`skipped_steps`, and the time base restarts at
+        ``mono_ns`` with the stamp moved on by the elapsed time (stamps keep tracking the
+        clock; they jump by the skipped time). Returns 1 then.
+        """
+        if self.t0_mono_ns is None:
+            raise RuntimeError("SampleClock.due() before start()")
+        late = mono_ns - (self.t0_mono_ns + self.offset_ns(self.n))
+        if late < 0:
+            return 0
+        if late > self.max_late_ns:
+            self.max_late_ns = late
+        backlog = int(late / self.period_ns) + 1
+        if backlog > self.max_catch_up_steps:
+            self.overruns += 1
+            self.skipped_steps += backlog - 1
+            self.t0_stamp_ns += self.offset_ns(self.n) + late
+            self.t0_mono_ns = int(mono_ns)
+            self.n = 0
+            return 1
+        return min(backlog, self.steps_per_tick)

@@ -1,0 +1,501 @@
+"""The simulator node ``crane_sim``: the crane model of paper eqs. (1)-(3) at 1 kHz.
+
+A thin wrapper around :class:`crane_sim.plant.Plant`: it turns ``force_command`` messages
+into held commands, decides when to step, and publishes ``joint_states`` (and ``/clock`` in
+lock-step mode) per the contract of ``crane_msgs_py``. See ``docs/sim.md``.
+
+Modes (parameter ``mode``, read-only)
+-------------------------------------
+``realtime``
+    Steps on the wall clock. A steady-clock timer ticks at half the step period and each
+    tick makes every step whose deadline has passed, so a late or missed tick is caught up
+    and the average rate is the configured one. The stamp of sample ``n`` is the system
+    time of the first tick plus ``n * dt``, so stamps are exactly ``dt`` apart. When the
+    loop falls more than ``max_catch_up`` seconds behind (a long pause of the machine), the
+    backlog is not simulated: the plant freezes for the pause, one overrun is counted, and
+    the stamps jump by the skipped time, so they keep tracking the wall clock.
+``lockstep``
+    Publishes ``/clock`` and state ``k`` stamped ``k * dt`` (from 0), then waits for the
+    next ``force_command`` (the answer to state ``k``), steps with it and publishes state
+    ``k + 1``. It starts once ``lockstep_min_subscribers`` joint_states subscribers and a
+    force_command publisher are matched (plus a short settling time), runs as fast as the
+    controller answers, and after ``lockstep_steps`` steps (0 = no limit) sets
+    :attr:`CraneSimNode.finished` so the process exits.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import fields
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+
+from crane_msgs_py.convert import JointStateWriter, nanoseconds_to_stamp
+from crane_msgs_py.params import (
+    LiveParameters,
+    float_descriptor,
+    int_descriptor,
+    string_descriptor,
+)
+from crane_msgs_py.qos import CLOCK_QOS, CONTROL_QOS, DIAGNOSTICS_QOS
+from crane_msgs_py.runtime import StartupError, main_for
+from crane_msgs_py.topics import CLOCK, DIAGNOSTICS, FORCE_COMMAND, JOINT_STATES
+from crane_sim.model import PARAM_UNITS, CraneParams, PayloadPulse, PlantState
+from crane_sim.plant import MODES, Plant, SampleClock, validate_settings
+
+CATCH_UP_STEPS_PER_TICK = 4
+"""Realtime: at most this many steps per timer tick. A backlog (after a pause) is worked
+off at a few times real time instead of in one burst, which would overflow the depth-10
+queues of subscribers that were paused too, and gives the controller a chance to answer."""
+
+LOCKSTEP_POLL_S = 0.01
+"""How often lock-step mode checks for matched peers before its first state [s]."""
+
+LOCKSTEP_SETTLE_S = 0.25
+"""Lock-step waits this long after both peers matched before publishing state 0 [s]: our
+side matching the controller's force publisher does not prove the controller's side has
+matched us yet, and a force sent before that would be lost (and the loop would stall)."""
+
+DIAGNOSTICS_PERIOD_S = 1.0
+"""Period of /diagnostics [s]."""
+
+FINAL_ACK_TIMEOUT_S = 0.5
+"""How long on_shutdown waits for subscribers to acknowledge the final sample [s]."""
+
+_CRANE_DESCRIPTIONS = {
+    "trolley_mass": ("trolley mass m_x", 0.0, 100.0),
+    "payload_mass": ("payload mass m_p (Case 1: 2.05)", 0.0, 100.0),
+    "cable_length": ("cable length l (Case 2: 0.6)", 0.0, 10.0),
+    "gravity": ("gravitational acceleration g", 0.0, 30.0),
+    "friction_coulomb": ("Coulomb friction level f0rx of eq. (3)", 0.0, 100.0),
+    "friction_epsilon": ("velocity scale eps of the tanh in eq. (3)", 0.0, 1.0),
+    "friction_k_rx": ("quadratic friction coefficient k_rx of eq. (3)", -10.0, 10.0),
+}
+
+
+class CraneSimNode(Node):
+    """The simulated crane plant (node name ``crane_sim``).
+
+    Publishes ``joint_states`` (one sample per step), ``/diagnostics`` (~1 Hz) and, in
+    lock-step mode, ``/clock``; subscribes ``force_command``; serves ``~/reset`` and
+    ``~/kick`` (std_srvs/Trigger). Every physical constant, the initial state, the
+    disturbance and the timing are parameters (see ``docs/sim.md``).
+    """
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("crane_sim", **kwargs)
+        self.finished = False
+        self._values: dict[str, object] = {}
+        self._plant: Plant | None = None
+        self.params = LiveParameters(self, self._validate, self._apply)
+        self._declare_parameters()
+
+        v = self._values
+        self._mode = str(v["mode"])
+        self._rate = float(v["rate"])
+        try:
+            self._plant = Plant(
+                CraneParams(**{f.name: float(v[f.name]) for f in fields(CraneParams)}),
+                1.0 / self._rate,
+                self._initial_state(),
+                float(v["command_timeout"]),
+                self._disturbance(),
+                float(v["kick_theta_dot"]),
+            )
+        except ValueError as e:
+            raise StartupError(str(e)) from e
+
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._system = Clock(clock_type=ClockType.SYSTEM_TIME)
+        self._writer = JointStateWriter()
+        self._js_pub = self.create_publisher(JointState, JOINT_STATES, CONTROL_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
+        self._force_sub = self.create_subscription(
+            Float64, FORCE_COMMAND, self._on_force, CONTROL_QOS
+        )
+        self.create_service(Trigger, "~/reset", self._on_reset)
+        self.create_service(Trigger, "~/kick", self._on_kick)
+
+        # stamps (both modes) and deadlines (realtime; its time base is set by the first tick)
+        self._samples = SampleClock(
+            self._rate,
+            self._catch_up_steps(float(v["max_catch_up"])),
+            CATCH_UP_STEPS_PER_TICK,
+        )
+        self._published = 0
+        self._last_stamp_s = 0.0
+
+        self._lockstep = self._mode == "lockstep"
+        self._lockstep_started = False
+        self._matched_since: float | None = None
+        self._last_publish_mono = time.monotonic()
+        if self._lockstep:
+            self._clock_pub = self.create_publisher(ClockMsg, CLOCK, CLOCK_QOS)
+            self._clock_msg = ClockMsg()
+            self._poll_timer = self.create_timer(
+                LOCKSTEP_POLL_S, self._lockstep_poll, clock=self._steady
+            )
+        else:
+            self._tick_timer = self.create_timer(
+                1.0 / (self._rate * int(v["ticks_per_step"])), self._tick, clock=self._steady
+            )
+
+        self._diag_last_mono = time.monotonic()
+        self._diag_last_published = 0
+        self._diag_last_overruns = 0
+        self._diag_last_ignored = 0
+        self._was_timed_out: bool | None = None
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics, clock=self._steady)
+        self.get_logger().info(
+            f"{self._mode} at {self._rate:g} Hz; m_p = {v['payload_mass']:g} kg, "
+            f"l = {v['cable_length']:g} m; command_timeout = {v['command_timeout']:g} s"
+        )
+
+    # --- parameters -----------------------------------------------------------------------
+
+    def _declare_parameters(self) -> None:
+        d = CraneParams()
+        declare = self.params.declare
+        for name, (text, lo, hi) in _CRANE_DESCRIPTIONS.items():
+            declare(
+                name,
+                float(getattr(d, name)),
+                float_descriptor(f"{text}; live", PARAM_UNITS[name], lo, hi),
+            )
+        for name, text, unit, lo, hi in (
+            ("initial_x", "initial trolley position x", "m", -10.0, 10.0),
+            ("initial_x_dot", "initial trolley velocity", "m/s", -10.0, 10.0),
+            ("initial_theta", "initial swing angle", "rad", -math.pi, math.pi),
+            ("initial_theta_dot", "initial swing rate", "rad/s", -20.0, 20.0),
+        ):
+            declare(name, 0.0, float_descriptor(f"{text}; used from the next reset", unit, lo, hi))
+        declare(
+            "rate",
+            1000.0,
+            float_descriptor(
+                "plant steps (and joint_states samples) per second", "Hz", 1, 1e4, True
+            ),
+        )
+        declare(
+            "mode",
+            "realtime",
+            string_descriptor(
+                "clock: realtime steps on the wall clock; lockstep waits for each answer",
+                MODES,
+                read_only=True,
+            ),
+        )
+        declare(
+            "command_timeout",
+            0.05,
+            float_descriptor(
+                "apply 0 N when no force_command came for this long; 0 = never", "s", 0.0, 10.0
+            ),
+        )
+        declare(
+            "ticks_per_step",
+            2,
+            int_descriptor(
+                "realtime: pacing timer ticks per step (more: steps closer to their deadline, "
+                "more CPU)",
+                "ticks",
+                1,
+                10,
+                True,
+            ),
+        )
+        declare(
+            "max_catch_up",
+            0.25,
+            float_descriptor(
+                "realtime: longest backlog stepped after a pause, else resync", "s", 0.0, 10.0
+            ),
+        )
+        declare(
+            "disturbance_force",
+            0.0,
+            float_descriptor(
+                "horizontal force on the payload during the window", "N", -100.0, 100.0
+            ),
+        )
+        declare(
+            "disturbance_start",
+            8.0,
+            float_descriptor("start of the disturbance, from start/reset", "s", 0.0, 1e4),
+        )
+        declare(
+            "disturbance_end",
+            9.0,
+            float_descriptor("end of the disturbance, from start/reset", "s", 0.0, 1e4),
+        )
+        declare(
+            "kick_theta_dot",
+            0.1,
+            float_descriptor("swing rate added by ~/kick", "rad/s", -10.0, 10.0),
+        )
+        declare(
+            "lockstep_steps",
+            0,
+            int_descriptor(
+                "lockstep: exit after this many steps; 0 = no limit", "steps", 0, 2**31 - 1, True
+            ),
+        )
+        declare(
+            "lockstep_min_subscribers",
+            1,
+            int_descriptor(
+                "lockstep: joint_states subscribers to wait for", "subscribers", 0, 100, True
+            ),
+        )
+
+    def _validate(self, proposed: dict[str, object]) -> str:
+        return validate_settings(proposed, self._values)
+
+    def _apply(self, accepted: dict[str, object]) -> None:
+        self._values.update(accepted)
+        plant = self._plant
+        if plant is None:  # still declaring
+            return
+        crane = {k: float(v) for k, v in accepted.items() if k in PARAM_UNITS}
+        if crane:
+            plant.set_params(**crane)
+        if any(k.startswith("initial_") for k in accepted):
+            plant.initial = self._initial_state()
+        if any(k.startswith("disturbance_") for k in accepted):
+            plant.disturbance = self._disturbance()
+        if "command_timeout" in accepted:
+            plant.command_timeout = float(accepted["command_timeout"])
+        if "kick_theta_dot" in accepted:
+            plant.kick_size = float(accepted["kick_theta_dot"])
+        if "max_catch_up" in accepted:
+            self._samples.max_catch_up_steps = self._catch_up_steps(
+                float(accepted["max_catch_up"])
+            )
+        for k, val in accepted.items():
+            self.get_logger().info(f"parameter {k} = {val!r}")
+
+    def _initial_state(self) -> PlantState:
+        v = self._values
+        return PlantState(
+            float(v["initial_x"]),
+            float(v["initial_x_dot"]),
+            float(v["initial_theta"]),
+            float(v["initial_theta_dot"]),
+        )
+
+    def _disturbance(self) -> PayloadPulse:
+        v = self._values
+        return PayloadPulse(
+            float(v["disturbance_start"]),
+            float(v["disturbance_end"]),
+            float(v["disturbance_force"]),
+        )
+
+    def _catch_up_steps(self, seconds: float) -> int:
+        return max(1, round(seconds * self._rate))
+
+    # --- publishing -----------------------------------------------------------------------
+
+    def _publish_sample(self, effort: float) -> None:
+        """Publish the plant's current state as the next sample (and /clock in lock-step)."""
+        stamp_ns = self._samples.take()
+        self._last_stamp_s = stamp_ns * 1e-9
+        if self._lockstep:
+            nanoseconds_to_stamp(stamp_ns, self._clock_msg.clock)
+            self._clock_pub.publish(self._clock_msg)
+        s = self._plant.state
+        self._js_pub.publish(
+            self._writer.write(stamp_ns, s.x, s.x_dot, s.theta, s.theta_dot, effort)
+        )
+        self._published += 1
+
+    # --- realtime -------------------------------------------------------------------------
+
+    def _tick(self) -> None:
+        now = time.monotonic_ns()
+        clock = self._samples
+        if not clock.started:
+            clock.start(now, self._system.now().nanoseconds)
+        plant = self._plant
+        for _ in range(clock.due(now)):
+            self._publish_sample(plant.advance())
+
+    # --- lockstep -------------------------------------------------------------------------
+
+    def _lockstep_poll(self) -> None:
+        matched = (
+            self._js_pub.get_subscription_count() >= int(self._values["lockstep_min_subscribers"])
+            and self._force_sub.get_publisher_count() >= 1
+        )
+        now = time.monotonic()
+        if not matched:
+            self._matched_since = None
+            return
+        if self._matched_since is None:
+            self._matched_since = now
+            return
+        if now - self._matched_since < LOCKSTEP_SETTLE_S:
+            return
+        self._poll_timer.cancel()
+        self.destroy_timer(self._poll_timer)
+        self._lockstep_started = True
+        self.get_logger().info("lockstep: peers matched, publishing state 0")
+        self._lockstep_publish()
+
+    def _lockstep_publish(self) -> None:
+        self._publish_sample(self._plant.advance())
+        self._last_publish_mono = time.monotonic()
+        limit = int(self._values["lockstep_steps"])
+        if limit and self._plant.steps_total >= limit:
+            self.finished = True
+            self.get_logger().info(f"lockstep: {limit} steps done")
+
+    # --- callbacks ------------------------------------------------------------------------
+
+    def _on_force(self, msg: Float64) -> None:
+        if not self._plant.command(msg.data):
+            self.get_logger().warning(
+                f"ignored a non-finite force_command ({msg.data!r}); holding "
+                f"{self._plant.held_force:g} N",
+                throttle_duration_sec=1.0,
+            )
+        if self._lockstep and self._lockstep_started and not self.finished:
+            # the answer to the state just published: step with it (a non-finite answer
+            # counts as the answer; the previous force is held)
+            self._lockstep_publish()
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response):
+        self._plant.reset()
+        s = self._plant.initial
+        response.success = True
+        response.message = (
+            f"reset to x = {s.x:g} m, x_dot = {s.x_dot:g} m/s, theta = {s.theta:g} rad, "
+            f"theta_dot = {s.theta_dot:g} rad/s; plant time restarts at 0 s"
+        )
+        self.get_logger().info(response.message)
+        return response
+
+    def _on_kick(self, request: Trigger.Request, response: Trigger.Response):
+        s = self._plant.kick()
+        response.success = True
+        response.message = (
+            f"kicked: theta_dot += {self._plant.kick_size:g} rad/s, now {s.theta_dot:g} rad/s"
+        )
+        self.get_logger().info(response.message)
+        return response
+
+    # --- diagnostics ----------------------------------------------------------------------
+
+    def _publish_diagnostics(self) -> None:
+        plant = self._plant
+        now = time.monotonic()
+        window = max(now - self._diag_last_mono, 1e-9)
+        rate = (self._published - self._diag_last_published) / window
+        new_overruns = self._samples.overruns - self._diag_last_overruns
+        new_ignored = plant.commands_ignored - self._diag_last_ignored
+        self._diag_last_mono = now
+        self._diag_last_published = self._published
+        self._diag_last_overruns = self._samples.overruns
+        self._diag_last_ignored = plant.commands_ignored
+        max_late_ms = self._samples.max_late_ns * 1e-6
+        self._samples.max_late_ns = 0
+
+        problems: list[str] = []
+        answer_wait = 0.0
+        if self._lockstep:
+            answer_wait = now - self._last_publish_mono
+            timeout = plant.command_timeout
+            timed_out = (
+                self._lockstep_started
+                and not self.finished
+                and timeout > 0.0
+                and answer_wait > timeout
+            )
+            if self.finished:
+                state = "finished"
+            elif not self._lockstep_started:
+                state = "waiting for a joint_states subscriber and a force_command publisher"
+                problems.append(state)
+            else:
+                state = "running"
+            if timed_out:
+                problems.insert(
+                    0,
+                    f"command timeout: no answer to the sample stamped "
+                    f"{self._last_stamp_s:.3f} s for {answer_wait:.3g} s",
+                )
+        else:
+            timed_out = plant.timed_out
+            state = "running"
+            if timed_out:
+                age = plant.command_age
+                problems.append(
+                    "command timeout: no force_command received yet, applying 0 N"
+                    if age is None
+                    else f"command timeout: last force_command {age:.3g} s ago, applying 0 N"
+                )
+            if new_overruns:
+                problems.append(f"{new_overruns} overrun(s): backlog over max_catch_up skipped")
+        if new_ignored:
+            problems.append(f"ignored {new_ignored} non-finite force_command(s)")
+        if timed_out != self._was_timed_out:
+            if timed_out:
+                self.get_logger().warning("command timeout: applying 0 N")
+            elif self._was_timed_out is not None:
+                self.get_logger().info("force_command received: command timeout cleared")
+            self._was_timed_out = timed_out
+
+        status = DiagnosticStatus()
+        status.name = f"{self.get_name()}: plant"
+        status.hardware_id = "crane_sim"
+        status.level = DiagnosticStatus.WARN if problems else DiagnosticStatus.OK
+        status.message = "; ".join(problems) if problems else "running"
+        age = plant.command_age
+        pairs = [
+            ("mode", self._mode),
+            ("state", state),
+            ("rate_target_hz", f"{self._rate:g}"),
+            ("rate_achieved_hz", f"{rate:.1f}"),
+            ("samples_published", str(self._published)),
+            ("steps_since_reset", str(plant.steps)),
+            ("plant_time_s", f"{plant.t:.3f}"),
+            ("overruns", str(self._samples.overruns)),
+            ("skipped_steps", str(self._samples.skipped_steps)),
+            ("max_lateness_ms", f"{max_late_ms:.3f}"),
+            ("command_timeout", "true" if timed_out else "false"),
+            ("command_age_s", "none" if age is None else f"{age:.3f}"),
+            ("commands_received", str(plant.commands_received)),
+            ("commands_ignored_nonfinite", str(plant.commands_ignored)),
+            ("applied_force_n", f"{plant.applied_force():g}"),
+            ("disturbance_active", "true" if plant.disturbance_active() else "false"),
+        ]
+        if self._lockstep:
+            pairs.append(("answer_wait_s", f"{answer_wait:.3f}"))
+        status.values = [KeyValue(key=k, value=val) for k, val in pairs]
+        msg = DiagnosticArray()
+        msg.header.stamp = self._system.now().to_msg()
+        msg.status = [status]
+        self._diag_pub.publish(msg)
+
+    # --- shutdown -------------------------------------------------------------------------
+
+    def on_shutdown(self) -> None:
+        """Apply 0 N and publish one final sample (the step with 0 N), if running."""
+        started = self._lockstep_started if self._lockstep else self._samples.started
+        if self._plant is None or not started:
+            return
+        self._publish_sample(self._plant.stop())
+        self._js_pub.wait_for_all_acked(Duration(seconds=FINAL_ACK_TIMEOUT_S))
+        self.get_logger().info("stopped: applied 0 N, published the final state")
+
+
+main = main_for(CraneSimNode)
+"""Console script ``sim``: ``ros2 run crane_sim sim [--ros-args -p mode:=lockstep ...]``."""

@@ -1,0 +1,32 @@
+# Table I of the paper: the control gains of every law, unchanged in all experiments.
+# Usage: --ros-args --params-file params/table1.yaml  (node crane_controller).
+# Every gain is a live parameter <law>.<gain>; see docs/laws.md for units and meaning.
+# pd is not in the paper: its gains are this suite's baseline defaults.
+crane_controller:
+  ros__parameters:
+    apdsmc:
+      k_p: 50.0          # [N/m]    eq. (19)
+      k_d: 6.0           # [N s/m]  eq. (19)
+      k_s: 10.0          # [N]      eq. (19)
+      gamma: 8.0         # [m/(rad s)] eq. (7)
+      alpha: 10.0        # [m/rad]  eq. (13)
+      sigma: [20.0, 20.0, 20.0]   # diag of sigma, eq. (18) uses its inverse
+    lqr:
+      k1: 35.0           # [N/m]     eq. (33)
+      k2: 20.0           # [N s/m]
+      k3: -10.0          # [N/rad]
+      k4: -5.4           # [N s/rad]
+    ecc:
+      k_p: 20.0          # [N/m]     eq. (34)
+      k_xi: 6.0          # [N s/m]
+      lambda_theta: 8.0  # [m/(rad s)] eqs. (34)-(35)
+    smc:
+      lambda_11: 1.2     # [1/s]       eq. (36)
+      lambda_21: -2.5    # [m/(rad s)]
+      alpha_21: -0.3     # [m/rad]
+      k_s: 1.3           # [m/s^2]
+    pd:
+      k_p: 40.0          # [N/m]   (not in the paper)
+      k_d: 25.0          # [N s/m]
+      k_theta: -10.0     # [N/rad]
+      k_omega: -5.0      # [N s/rad]

@@ -1,0 +1,220 @@
+"""Every control law x {nominal, Case 1, Case 2, Case 3} on the pure model: metrics and figures.
+
+Run through the wrapper (it sets up the environment first)::
+
+    scripts/compare                      # -> runs/compare-<date-time>/
+    scripts/compare --out /tmp/cmp --duration 20
+
+Writes ``metrics.csv`` (one row per law and case), ``metrics.md`` (the same as Markdown
+tables, one per case) and ``compare-<case>.png`` (x, theta in degrees and F against time,
+all laws overlaid). The plant, the controller's nominal model, the target and the gains come
+from the parameter files in ``params/`` (testbed.yaml, table1.yaml and the case files), the
+same files the ROS nodes load, so the two cannot drift apart. Table I gains are never changed
+between cases; the laws keep the nominal plant while the simulated plant changes.
+
+``--ros`` (the same runs through the real nodes in lock-step) is not implemented yet.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import datetime as _dt
+import math
+import sys
+import time
+from pathlib import Path
+
+import yaml
+
+from crane_control.laws import LAWS
+from crane_control.metrics import METRIC_KEYS, metrics_of_trajectory
+from crane_control.simulate import simulate
+from crane_sim.model import PARAM_UNITS, CraneParams, PayloadPulse
+
+ROOT = Path(__file__).resolve().parent.parent
+PARAMS = ROOT / "params"
+
+CASES: dict[str, tuple[str | None, str]] = {
+    "nominal": (None, "nominal testbed"),
+    "heavy_payload": ("case1_heavy_payload.yaml", "Case 1: payload 2.05 kg"),
+    "short_cable": ("case2_short_cable.yaml", "Case 2: cable 0.6 m"),
+    "disturbance": ("case3_disturbance.yaml", "Case 3: 1 deg push on the payload, 8-9 s"),
+}
+"""Case name -> (parameter file overlaid on testbed.yaml, or None; title)."""
+
+LAW_ORDER = ("apdsmc", "lqr", "ecc", "smc", "pd")
+
+
+def _ros_parameters(path: Path, node: str) -> dict:
+    with open(path) as f:
+        doc = yaml.safe_load(f) or {}
+    return dict(doc.get(node, {}).get("ros__parameters", {}))
+
+
+def _flatten(d: dict, prefix: str = "") -> dict:
+    """Nested ROS 2 parameter dicts -> dotted names, as the node sees them."""
+    out = {}
+    for k, v in d.items():
+        name = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(_flatten(v, name + "."))
+        else:
+            out[name] = v
+    return out
+
+
+def load_case(case: str, params_dir: Path = PARAMS):
+    """(simulated plant, payload disturbance or None, nominal plant, target) of a case."""
+    overlay, _ = CASES[case]
+    sim = _flatten(_ros_parameters(params_dir / "testbed.yaml", "crane_sim"))
+    if overlay is not None:
+        sim.update(_flatten(_ros_parameters(params_dir / overlay, "crane_sim")))
+    plant = CraneParams(**{k: float(v) for k, v in sim.items() if k in PARAM_UNITS}).checked()
+    disturbance = None
+    if "disturbance_force" in sim:
+        disturbance = PayloadPulse(
+            float(sim["disturbance_start"]),
+            float(sim["disturbance_end"]),
+            float(sim["disturbance_force"]),
+        )
+    ctl = _flatten(_ros_parameters(params_dir / "testbed.yaml", "crane_controller"))
+    nominal = CraneParams(
+        **{k[len("plant.") :]: float(v) for k, v in ctl.items() if k.startswith("plant.")}
+    ).checked()
+    return plant, disturbance, nominal, float(ctl["target_position"])
+
+
+def table1_gains(params_dir: Path = PARAMS) -> dict[str, dict]:
+    """law -> gains from params/table1.yaml (vector gains as tuples)."""
+    flat = _flatten(_ros_parameters(params_dir / "table1.yaml", "crane_controller"))
+    gains: dict[str, dict] = {name: {} for name in LAWS}
+    for key, v in flat.items():
+        law, _, gain = key.partition(".")
+        gains[law][gain] = tuple(float(e) for e in v) if isinstance(v, list) else float(v)
+    return gains
+
+
+def run_all(laws, cases, duration: float, dt: float, params_dir: Path = PARAMS):
+    """{case: {law: Trajectory}} and a list of metric rows."""
+    gains = table1_gains(params_dir)
+    trajs: dict[str, dict] = {}
+    rows = []
+    for case in cases:
+        plant, disturbance, nominal, target = load_case(case, params_dir)
+        trajs[case] = {}
+        for name in laws:
+            law = LAWS[name](gains.get(name) or None, nominal)
+            tr = simulate(law, plant, duration, dt, target=target, payload_force=disturbance)
+            trajs[case][name] = tr
+            rows.append({"case": case, "law": name, **metrics_of_trajectory(tr)})
+    return trajs, rows
+
+
+def _fmt(v: float) -> str:
+    return "n/a" if isinstance(v, float) and math.isnan(v) else f"{v:.4g}"
+
+
+def write_csv(rows, path: Path) -> None:
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=["case", "law", *METRIC_KEYS])
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in r.items()})
+
+
+def write_markdown(rows, path: Path, command: str) -> None:
+    lines = [
+        "# Law comparison on the pure model (Table I gains)",
+        "",
+        f"Command: `{command}`. Metric definitions: `crane_control/crane_control/metrics.py`"
+        " (n/a: undefined, e.g. never settled in the 2 % band, or never stopped).",
+        "",
+    ]
+    for case, (_, title) in CASES.items():
+        sub = [r for r in rows if r["case"] == case]
+        if not sub:
+            continue
+        lines += [f"## {case} ({title})", ""]
+        lines.append("| law | " + " | ".join(METRIC_KEYS) + " |")
+        lines.append("|---|" + "---:|" * len(METRIC_KEYS))
+        for r in sub:
+            lines.append(f"| {r['law']} | " + " | ".join(_fmt(r[k]) for k in METRIC_KEYS) + " |")
+        lines.append("")
+    path.write_text("\n".join(lines))
+
+
+def plot_case(case: str, trajs: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+    target = None
+    for name, tr in trajs.items():
+        axes[0].plot(tr.t, tr.x, label=name, lw=1.2)
+        axes[1].plot(tr.t, np.degrees(tr.theta), label=name, lw=1.2)
+        axes[2].plot(tr.t, tr.force, label=name, lw=1.0)
+        target = tr.target
+    if target is not None:
+        axes[0].axhline(target, color="k", ls=":", lw=0.8, label="p_d")
+    axes[0].set_ylabel("x [m]")
+    axes[1].set_ylabel("θ [deg]")
+    axes[2].set_ylabel("F [N]")
+    axes[2].set_xlabel("t [s]")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(loc="lower right", ncol=3, fontsize=8)
+    axes[0].set_title(f"{case}: {CASES[case][1]} (Table I gains, nominal controller model)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="scripts/compare", description=__doc__.split("\n\n")[0]
+    )
+    ap.add_argument("--out", type=Path, help="output folder (default runs/compare-<date-time>)")
+    ap.add_argument("--duration", type=float, default=20.0, help="run length [s] (20)")
+    ap.add_argument("--dt", type=float, default=1e-3, help="sample period [s] (0.001)")
+    ap.add_argument("--laws", default=",".join(LAW_ORDER), help="comma-separated laws")
+    ap.add_argument("--cases", default=",".join(CASES), help="comma-separated cases")
+    ap.add_argument("--no-plots", action="store_true", help="skip the figures")
+    ap.add_argument("--ros", action="store_true", help="through the ROS nodes (not yet)")
+    args = ap.parse_args(argv)
+    if args.ros:
+        print("scripts/compare --ros: not implemented yet", file=sys.stderr)
+        return 2
+    laws = [s for s in args.laws.split(",") if s]
+    cases = [s for s in args.cases.split(",") if s]
+    bad = [s for s in laws if s not in LAWS] + [s for s in cases if s not in CASES]
+    if bad:
+        ap.error(f"unknown law or case {bad}; laws: {sorted(LAWS)}, cases: {list(CASES)}")
+    if not (args.duration > 0 and args.dt > 0 and math.isfinite(args.duration)):
+        ap.error("--duration and --dt must be > 0")
+    out = args.out or ROOT / "runs" / f"compare-{_dt.datetime.now():%Y%m%d-%H%M%S}"
+    if out.exists() and any(out.iterdir()):
+        print(f"scripts/compare: {out} exists and is not empty; choose another --out",
+              file=sys.stderr)
+        return 2
+    out.mkdir(parents=True, exist_ok=True)
+
+    t0 = time.perf_counter()
+    trajs, rows = run_all(laws, cases, args.duration, args.dt)
+    elapsed = time.perf_counter() - t0
+    command = "scripts/compare " + " ".join(argv if argv is not None else sys.argv[1:])
+    write_csv(rows, out / "metrics.csv")
+    write_markdown(rows, out / "metrics.md", command.strip())
+    if not args.no_plots:
+        for case in cases:
+            plot_case(case, trajs[case], out / f"compare-{case}.png")
+    print((out / "metrics.md").read_text())
+    print(f"{len(rows)} runs of {args.duration:g} s in {elapsed:.1f} s; wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,575 @@
+"""The logger's pure core (crane_control.csvlog): decoding, columns, accounting, files.
+
+No ROS here: serialised messages are built by a small CDR encoder written from the
+format's definition (the node tests cross-check the decoder against rclpy's serialiser).
+"""
+
+from __future__ import annotations
+
+import errno
+import io
+import json
+import math
+import os
+import struct
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+import yaml
+
+from crane_control.csvlog import (
+    EVENTS_COLUMNS,
+    Float64MultiArrayDecoder,
+    Layout,
+    LineFile,
+    ParamHistory,
+    RunFolderError,
+    RunLog,
+    SampleMatcher,
+    SeqTracker,
+    create_run_folder,
+    events_rows,
+    format_rows,
+    format_value,
+    joint_state_stamp,
+    params_yaml,
+    validate_settings,
+)
+from crane_msgs_py.topics import LAW_IDS, LAW_NAMES
+
+# The contract's header (crane_msgs_py.convert.CONTROLLER_STATE_HEADER; that module imports
+# message packages, so the pure tests spell it out and the node tests check they agree).
+HEADER = (
+    "stamp_s",
+    "seq",
+    "law_id",
+    "x_m",
+    "x_dot_mps",
+    "theta_rad",
+    "theta_dot_radps",
+    "target_m",
+    "force_raw_n",
+    "force_n",
+    "saturated",
+)
+APDSMC = (*HEADER, "s_mps", "int_s_m", "P_hat_1_kg", "P_hat_2_n", "P_hat_3_ns2pm2")
+LQR = HEADER
+T0 = 1_700_000_000.0
+
+
+def cdr_float64_multiarray(labels, values, endian="<", pad=b"\x00") -> bytes:
+    """std_msgs/Float64MultiArray in plain CDR (what rmw_fastrtps puts on the wire)."""
+    out = bytearray(b"\x00\x01\x00\x00" if endian == "<" else b"\x00\x00\x00\x00")
+
+    def align(n):
+        while (len(out) - 4) % n:
+            out.extend(pad)
+
+    out += struct.pack(endian + "I", len(labels))
+    for lab in labels:
+        b = lab.encode() + b"\x00"
+        align(4)
+        out += struct.pack(endian + "I", len(b)) + b
+        align(4)
+        out += struct.pack(endian + "II", 1, 1)
+    align(4)
+    out += struct.pack(endian + "I", 0)
+    out += struct.pack(endian + "I", len(values))
+    align(8)
+    out += struct.pack(f"{endian}{len(values)}d", *values)
+    return bytes(out)
+
+
+def cdr_joint_state_head(sec: int, nanosec: int, endian="<") -> bytes:
+    """The start of a serialised JointState: encapsulation, header.stamp, frame_id ''."""
+    rep = b"\x00\x01\x00\x00" if endian == "<" else b"\x00\x00\x00\x00"
+    return rep + struct.pack(endian + "iII", sec, nanosec, 1) + b"\x00" + b"\x00" * 3
+
+
+def record(i, labels=APDSMC, seq=None, stamp=None, law="apdsmc"):
+    """Values of a synthetic record number i (1 kHz stamps from T0)."""
+    st = T0 + i * 1e-3 if stamp is None else stamp
+    vals = [st, float(i if seq is None else seq), float(LAW_IDS[law]), 0.6 * i / (i + 100.0)]
+    vals += [0.1 + i * 1e-4, -0.02 * math.sin(i / 50), 0.3, 0.6, 12.5 + i, 12.5 + i, 0.0]
+    vals += [0.001 * k * i + 1.0 / 3.0 for k in range(len(labels) - len(HEADER))]
+    return tuple(vals)
+
+
+# --- decoding ------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("endian", ["<", ">"])
+@pytest.mark.parametrize(
+    "labels",
+    [APDSMC, LQR, ("stamp_s",), ("a", "bb", "ccc", "dddd", "eeeee")],
+    ids=["apdsmc", "lqr", "one", "odd_lengths"],
+)
+def test_decoder_reads_labels_and_values_exactly(labels, endian):
+    vals = tuple(1.0 / (k + 3) + k * 1e9 for k in range(len(labels)))
+    got = Float64MultiArrayDecoder().decode(cdr_float64_multiarray(labels, vals, endian))
+    assert got == (labels, vals)
+
+
+def test_decoder_reuses_the_layout_and_ignores_uninitialised_padding():
+    d = Float64MultiArrayDecoder()
+    l1, _ = d.decode(cdr_float64_multiarray(APDSMC, record(1), pad=b"\x00"))
+    l2, v2 = d.decode(cdr_float64_multiarray(APDSMC, record(2), pad=b"\xa5"))
+    assert l2 is l1  # the cached labels: the run log compares them by identity first
+    assert v2 == record(2)
+    l3, v3 = d.decode(cdr_float64_multiarray(LQR, record(3, LQR)))
+    assert l3 == LQR and v3 == record(3, LQR)
+    # Same length, one label changed (x_m -> y_m): must not be taken for the cached layout.
+    other = tuple("y_m" if x == "x_m" else x for x in LQR)
+    l4, _ = d.decode(cdr_float64_multiarray(other, record(4, LQR)))
+    assert l4 == other
+
+
+@pytest.mark.parametrize(
+    "buf",
+    [
+        b"",
+        b"\x00\x01",
+        b"\x00\x07\x00\x00" + bytes(16),  # not plain CDR
+        cdr_float64_multiarray(APDSMC, record(1))[:-5],  # truncated data
+        cdr_float64_multiarray(APDSMC, record(1))[:30],  # truncated labels
+        b"\x00\x01\x00\x00" + struct.pack("<I", 10**9),  # absurd dimension count
+    ],
+    ids=["empty", "short", "xcdr2", "cut_data", "cut_labels", "huge_count"],
+)
+def test_decoder_rejects_broken_messages_with_a_reason(buf):
+    with pytest.raises(ValueError):
+        Float64MultiArrayDecoder().decode(buf)
+
+
+@pytest.mark.parametrize("endian", ["<", ">"])
+def test_joint_state_stamp_is_the_same_float_as_stamp_to_seconds(endian):
+    sec, ns = 1_700_000_123, 456_789_012
+    assert joint_state_stamp(cdr_joint_state_head(sec, ns, endian)) == sec + ns * 1e-9
+
+
+# --- columns and rows ----------------------------------------------------------------
+
+
+def test_columns_have_units_time_first_and_the_law_name_instead_of_its_id():
+    lay = Layout(APDSMC, HEADER)
+    assert lay.columns == (
+        "time_s",
+        "stamp_s",
+        "seq",
+        "x_m",
+        "x_dot_mps",
+        "theta_rad",
+        "theta_dot_radps",
+        "target_m",
+        "force_raw_n",
+        "force_n",
+        "saturated",
+        "law",
+        "s_mps",
+        "int_s_m",
+        "P_hat_1_kg",
+        "P_hat_2_n",
+        "P_hat_3_ns2pm2",
+    )
+
+
+def test_a_law_label_that_collides_with_a_logger_column_is_renamed():
+    lay = Layout((*HEADER, "law", "time_s", "law_law"), HEADER)
+    assert lay.columns[-3:] == ("law_law_2", "law_time_s", "law_law")
+    assert len(set(lay.columns)) == len(lay.columns)
+
+
+@pytest.mark.parametrize(
+    "labels, reason",
+    [
+        (("x_m", *HEADER), "do not start"),
+        ((*HEADER, "s_mps", "s_mps"), "twice"),
+        ((*HEADER, "bad,name"), "snake_case"),
+        ((*HEADER, "9lives"), "digit"),
+    ],
+)
+def test_a_record_that_cannot_name_columns_is_refused(labels, reason):
+    with pytest.raises(ValueError, match=reason):
+        Layout(labels, HEADER)
+
+
+def test_rows_round_trip_through_pandas_exactly_including_non_finite_values():
+    lay = Layout(APDSMC, HEADER)
+    vals = list(record(7))
+    vals[-1], vals[-2], vals[-3] = math.nan, math.inf, 1e-300
+    rows = [lay.row(0.007, tuple(vals), "apdsmc")]
+    df = pd.read_csv(io.StringIO(lay.header_line + format_rows(lay, rows)))
+    assert list(df.columns) == list(lay.columns)
+    r = df.iloc[0]
+    assert r["seq"] == 7 and df["seq"].dtype.kind == "i"
+    assert r["law"] == "apdsmc"
+    assert r["x_m"] == vals[3]  # repr is the shortest exact form: bit-for-bit equal
+    assert r["stamp_s"] == vals[0]
+    assert math.isnan(r["P_hat_3_ns2pm2"]) and r["P_hat_2_n"] == math.inf
+    assert r["P_hat_1_kg"] == 1e-300
+
+
+# --- accounting ------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "seqs, gaps, lost, resets",
+    [
+        ([0, 1, 2, 3], 0, 0, 0),
+        ([5, 6, 7], 0, 0, 0),  # the logger started late: nothing lost while it ran
+        ([0, 1, 5, 6], 1, 3, 0),
+        ([0, 2, 4], 2, 2, 0),
+        ([0, 1, 1, 2], 0, 0, 1),  # duplicate
+        ([0, 1, 2, 0, 1], 0, 0, 1),  # restarted controller
+    ],
+)
+def test_seq_jumps_are_counted_as_gaps_and_lost_records(seqs, gaps, lost, resets):
+    t = SeqTracker()
+    for k, s in enumerate(seqs):
+        t.see(s, k * 1e-3)
+    assert (t.gaps, t.lost, t.resets) == (gaps, lost, resets)
+    assert len(t.listed) == gaps
+
+
+def _feed(m: SampleMatcher, events: str) -> SampleMatcher:
+    for ev in events.split():
+        kind, t = ev[0], float(ev[1:])
+        (m.add_sample if kind == "s" else m.add_record)(t)
+    m.finish()
+    return m
+
+
+@pytest.mark.parametrize(
+    "events, expect",
+    [
+        ("s1 r1 s2 r2 s3 r3", dict(with_record=3)),
+        ("r1 s1 r2 s2", dict(with_record=2)),  # record delivered before its sample
+        ("s1 r1 s2 s3 r3", dict(with_record=2, without_record=1)),  # s2 skipped
+        ("s1 s2 s3 r3 s4 r4", dict(with_record=2, before_first_record=2)),
+        ("s1 r1 s2 s3", dict(with_record=1, after_last_record=2)),
+        ("r1 s2 r2", dict(with_record=1, records_without=1)),
+        ("s1 r1 s3 r3 s2", dict(with_record=2, without_record=1)),  # s2 arrives too late
+    ],
+)
+def test_plant_samples_are_paired_with_the_records_answering_them(events, expect):
+    m = _feed(SampleMatcher(), events)
+    c = m.counts()
+    got = {
+        "with_record": c["plant_samples_with_record"],
+        "without_record": c["plant_samples_without_record"],
+        "before_first_record": c["plant_samples_before_first_record"],
+        "after_last_record": c["plant_samples_after_last_record"],
+        "records_without": c["records_without_plant_sample"],
+    }
+    assert got == {k: expect.get(k, 0) for k in got}
+    assert c["plant_samples"] == events.count("s")
+
+
+def test_a_stopped_controller_leaves_bounded_memory_and_counts_every_sample():
+    m = SampleMatcher(horizon_s=2.0)
+    m.add_sample(0.0)
+    m.add_record(0.0)
+    for k in range(1, 10001):  # 10 s of samples at 1 kHz, no record
+        m.add_sample(k * 1e-3)
+    assert len(m.pending) <= 2001
+    m.finish()
+    c = m.counts()
+    assert c["plant_samples_after_last_record"] == 10000
+    assert c["plant_samples_without_record"] == 0
+    # The same, but the controller comes back at 10 s: the samples in between had no record.
+    m = SampleMatcher(horizon_s=2.0)
+    m.add_sample(0.0)
+    m.add_record(0.0)
+    for k in range(1, 10001):
+        m.add_sample(k * 1e-3)
+    m.add_record(10.0)
+    m.finish()
+    assert m.counts()["plant_samples_without_record"] == 9999
+    assert m.counts()["plant_samples_with_record"] == 2
+
+
+# --- the run folder ------------------------------------------------------------------
+
+
+def _log(tmp_path, **kw) -> RunLog:
+    return RunLog(tmp_path / "run", HEADER, LAW_NAMES, **kw)
+
+
+def test_one_row_per_record_time_strictly_increasing_and_a_summary(tmp_path):
+    log = _log(tmp_path)
+    for i in range(250):
+        log.add_sample(T0 + i * 1e-3)
+        log.add_record(APDSMC, record(i))
+    log.flush()
+    for i in range(250, 300):
+        log.add_record(APDSMC, record(i))
+    s = log.close(interrupted=True, stop_reason="stopped")
+    df = pd.read_csv(tmp_path / "run" / "log.csv")
+    assert len(df) == 300 == s["rows_written"]
+    assert df["time_s"].iloc[0] == 0.0
+    assert (df["time_s"].diff().dropna() > 0).all()
+    assert df["time_s"].tolist() == [round(i * 1e-3, 6) for i in range(300)]
+    assert df["seq"].tolist() == list(range(300))
+    assert set(df["law"]) == {"apdsmc"}
+    saved = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert saved == s
+    assert s["interrupted"] is True and s["lost_records"] == 0 and s["disk_error"] is None
+    assert s["plant_samples_with_record"] == 250
+    assert s["plant_samples_without_record"] == 0
+
+
+def test_non_monotonic_stamps_lost_records_and_bad_records_are_counted_not_written(tmp_path):
+    log = _log(tmp_path)
+    for i in range(10):
+        log.add_record(APDSMC, record(i))
+    log.add_record(APDSMC, record(10, stamp=T0 + 9e-3))  # repeated stamp
+    log.add_record(APDSMC, record(11, stamp=T0 + 5e-3))  # older stamp
+    log.add_record(APDSMC, record(12, stamp=math.nan))
+    log.add_record(APDSMC, record(13)[:-1])  # fewer values than labels
+    log.add_record(APDSMC, record(17))  # seq 13..16 lost (13 arrived, but malformed)
+    log.reject("truncated Float64MultiArray")
+    s = log.close(interrupted=False)
+    df = pd.read_csv(tmp_path / "run" / "log.csv")
+    assert df["seq"].tolist() == [*range(10), 17]
+    assert s["non_monotonic_dropped"] == 2
+    assert s["malformed_records"] == 3
+    assert s["records_received"] == 16
+    assert s["gaps"] == 1 and s["lost_records"] == 5  # seq 12 (nan stamp) and 13 bad: 12-16
+    assert s["rows_written"] == 11
+
+
+def test_changed_labels_start_a_new_part_file_and_time_continues(tmp_path):
+    log = _log(tmp_path)
+    for i in range(100):
+        log.add_record(APDSMC, record(i))
+    for i in range(100, 150):
+        log.add_record(LQR, record(i, LQR, law="lqr"))
+    for i in range(150, 160):
+        log.add_record(APDSMC, record(i))
+    s = log.close(interrupted=False)
+    run = tmp_path / "run"
+    a, b, c = (pd.read_csv(run / n) for n in ("log.csv", "log.part2.csv", "log.part3.csv"))
+    assert (len(a), len(b), len(c)) == (100, 50, 10)
+    assert list(b.columns) == list(Layout(LQR, HEADER).columns)
+    assert "P_hat_1_kg" in a.columns and "P_hat_1_kg" not in b.columns
+    assert set(b["law"]) == {"lqr"}
+    t = pd.concat([a, b, c])["time_s"]
+    assert (t.diff().dropna() > 0).all() and t.iloc[-1] == 0.159
+    assert [p["file"] for p in s["parts"]] == ["log.csv", "log.part2.csv", "log.part3.csv"]
+    assert s["rows_written"] == 160
+
+
+def test_duration_finishes_the_log_with_exactly_the_rows_of_that_span(tmp_path):
+    log = _log(tmp_path, duration_s=0.5)
+    for i in range(800):
+        log.add_record(APDSMC, record(i))
+        if i == 499:
+            assert not log.finished
+    assert log.finished
+    s = log.close(interrupted=False, stop_reason="duration")
+    assert s["rows_written"] == 500 and s["records_after_duration"] == 300
+    df = pd.read_csv(tmp_path / "run" / "log.csv")
+    assert df["time_s"].iloc[-1] == 0.499
+
+
+def test_a_log_without_records_still_reads_as_an_empty_table(tmp_path):
+    s = _log(tmp_path).close(interrupted=True)
+    df = pd.read_csv(tmp_path / "run" / "log.csv")
+    assert len(df) == 0 and df.columns[0] == "time_s" and "law" in df.columns
+    assert s["rows_written"] == 0
+    assert list(pd.read_csv(tmp_path / "run" / "events.csv").columns) == list(EVENTS_COLUMNS)
+
+
+def test_an_existing_target_is_refused_and_left_untouched(tmp_path):
+    target = tmp_path / "run"
+    target.mkdir()
+    (target / "log.csv").write_text("precious\n")
+    with pytest.raises(RunFolderError, match="already exists"):
+        _log(tmp_path)
+    assert (target / "log.csv").read_text() == "precious\n"
+    assert sorted(os.listdir(target)) == ["log.csv"]
+
+
+def test_an_unwritable_path_is_refused_with_the_reason(tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    with pytest.raises(RunFolderError, match="cannot create the run folder"):
+        create_run_folder(blocker / "run")
+    assert blocker.read_text() == "x"
+
+
+def test_missing_parent_folders_are_created(tmp_path):
+    p = create_run_folder(tmp_path / "runs" / "2024" / "a")
+    assert p.is_dir()
+
+
+class _FillingDisk:
+    """os.write that accepts ``budget`` bytes in total, then fails with ENOSPC."""
+
+    def __init__(self, budget: int) -> None:
+        self.budget = budget
+
+    def __call__(self, fd, data) -> int:
+        if self.budget <= 0:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        n = min(len(data), self.budget)
+        self.budget -= n
+        return os.write(fd, bytes(data[:n]))
+
+
+def test_a_full_disk_stops_logging_once_and_leaves_whole_lines(tmp_path):
+    log = _log(tmp_path)
+    log._first_file._os_write = _FillingDisk(5000)
+    for i in range(100):
+        log.add_record(APDSMC, record(i))
+    log.flush()
+    notes = log.take_notes()
+    assert [lvl for lvl, _ in notes] == ["error"]
+    assert "No space left" in notes[0][1] and "logging stopped" in notes[0][1]
+    for i in range(100, 200):
+        log.add_record(APDSMC, record(i))
+    log.flush()
+    log.sync()
+    assert log.take_notes() == []  # reported once
+    s = log.close(interrupted=True)
+    raw = (tmp_path / "run" / "log.csv").read_bytes()
+    assert 0 < len(raw) <= 5000 and raw.endswith(b"\n")
+    df = pd.read_csv(tmp_path / "run" / "log.csv")
+    assert len(df) == s["rows_written"] > 0
+    assert df["seq"].tolist() == list(range(len(df)))
+    assert s["rows_written"] + s["rows_not_written"] == 200
+    assert "No space left" in s["disk_error"]
+
+
+def test_a_real_file_size_limit_gives_whole_lines_and_one_error(tmp_path):
+    # The kernel's limit (RLIMIT_FSIZE) in a child: a genuine short write, then EFBIG.
+    code = f"""
+import resource, signal, sys, json
+sys.path[:0] = {sys.path!r}
+from test_csvlog import APDSMC, HEADER, record
+from crane_control.csvlog import RunLog
+from crane_msgs_py.topics import LAW_NAMES
+signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+resource.setrlimit(resource.RLIMIT_FSIZE, (20000, 20000))
+log = RunLog({str(tmp_path / "run")!r}, HEADER, LAW_NAMES)
+for i in range(1000):
+    log.add_record(APDSMC, record(i))
+    if i % 100 == 99:
+        log.flush()
+notes = log.take_notes()
+s = log.close(interrupted=False)
+print(json.dumps([notes, s["rows_written"], s["rows_not_written"], s["disk_error"]]))
+"""
+    r = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=os.path.dirname(__file__),
+    )
+    assert r.returncode == 0, r.stderr
+    notes, written, not_written, err = json.loads(r.stdout)
+    assert [lvl for lvl, _ in notes] == ["error"] and "too large" in err
+    raw = (tmp_path / "run" / "log.csv").read_bytes()
+    assert len(raw) <= 20000 and raw.endswith(b"\n")
+    assert len(pd.read_csv(tmp_path / "run" / "log.csv")) == written
+    assert written + not_written == 1000 and not_written > 0
+
+
+def test_line_file_cuts_a_half_written_batch_back_to_its_last_full_line(tmp_path):
+    f = LineFile(tmp_path / "x.csv")
+    f.write("a,b\n")
+    f._os_write = _FillingDisk(9)
+    with pytest.raises(OSError):
+        f.write("1,2\n3,4\n5,6\n")
+    f.close()
+    assert (tmp_path / "x.csv").read_text() == "a,b\n1,2\n3,4\n"
+    assert f.lines_kept == 2
+
+
+# --- parameters ----------------------------------------------------------------------
+
+
+def test_params_yaml_is_a_ros_params_file_with_flat_names():
+    text = params_yaml(
+        {
+            "/crane_controller": {
+                "apdsmc.k_p": 50.0,
+                "law": "apdsmc",
+                "apdsmc.sigma": [20.0, 20.0, 20.0],
+                "tag": "1.0",
+                "empty": [],
+                "unset": None,
+                "n": 3,
+                "on": True,
+            },
+            "/crane_logger": {"flush_period": 0.1},
+        },
+        missing=["crane_sim"],
+    )
+    data = yaml.safe_load(text)
+    p = data["/crane_controller"]["ros__parameters"]
+    assert p == {
+        "apdsmc.k_p": 50.0,
+        "law": "apdsmc",
+        "apdsmc.sigma": [20.0, 20.0, 20.0],
+        "tag": "1.0",
+        "n": 3,
+        "on": True,
+    }
+    assert data["/crane_logger"]["ros__parameters"] == {"flush_period": 0.1}
+    assert "crane_sim" in text and "/crane_controller:empty" in text  # said, not dropped silently
+    assert "apdsmc.sigma: [20.0, 20.0, 20.0]" in text
+
+
+def test_events_give_every_change_its_old_value():
+    h = ParamHistory()
+    h.seed("/crane_controller", {"apdsmc.k_p": 50.0, "law": "apdsmc"})
+    c1 = h.changes("/crane_controller", {}, {"apdsmc.k_p": 42.0}, [])
+    c2 = h.changes("/crane_controller", {}, {"apdsmc.k_p": 40.0}, [])
+    h.seed("/crane_controller", {"apdsmc.k_p": 50.0})  # a late snapshot does not win
+    c3 = h.changes("/crane_controller", {"extra": [1.0, 2.0]}, {"apdsmc.k_p": 1.0}, ["law"])
+    assert c1 == [("apdsmc.k_p", "changed", 50.0, 42.0)]
+    assert c2 == [("apdsmc.k_p", "changed", 42.0, 40.0)]
+    assert c3 == [
+        ("extra", "new", None, [1.0, 2.0]),
+        ("apdsmc.k_p", "changed", 40.0, 1.0),
+        ("law", "deleted", "apdsmc", None),
+    ]
+    text = ",".join(EVENTS_COLUMNS) + "\n" + events_rows(1.25, T0, "/crane_controller", c3)
+    df = pd.read_csv(io.StringIO(text), keep_default_na=False)
+    assert df["new"].tolist() == ["[1.0, 2.0]", "1.0", ""]
+    assert df["old"].tolist() == ["", "40.0", "apdsmc"]
+    assert df["time_s"].tolist() == [1.25] * 3
+
+
+@pytest.mark.parametrize(
+    "value, text",
+    [
+        (0.1, "0.1"),
+        (True, "true"),
+        (3, "3"),
+        ("a,b", "a,b"),
+        ((1.0, 2.5), "[1.0, 2.5]"),
+        (None, ""),
+    ],
+)
+def test_parameter_values_are_written_unambiguously(value, text):
+    assert format_value(value) == text
+
+
+@pytest.mark.parametrize(
+    "values, bad",
+    [
+        ({"flush_period": 0.1, "duration": 0.0, "fsync_period": 1.0}, ""),
+        ({"flush_period": 0.0}, "flush_period"),
+        ({"duration": -1.0}, "duration"),
+        ({"fsync_period": math.nan}, "fsync_period"),
+        ({"snapshot_timeout": -2.0}, "snapshot_timeout"),
+    ],
+)
+def test_settings_are_validated_with_a_reason(values, bad):
+    reason = validate_settings(values)
+    assert (bad in reason) if bad else reason == ""

@@ -1,0 +1,568 @@
+"""The driver's pure core: calibration, velocity, the arm state machine, watchdogs, limits.
+Time is plain floats, so every rule is checked to the microsecond without ROS."""
+
+from __future__ import annotations
+
+import itertools
+import math
+import random
+from dataclasses import fields
+
+import pytest
+
+from crane_control.driver_core import (
+    ARM_CONFIRM_TIMEOUT,
+    ARM_RETRY_INTERVAL,
+    DRIVER_PARAMS,
+    DeviceClock,
+    DriverConfig,
+    DriverCore,
+    Fault,
+    FilteredDerivative,
+    Mode,
+    check_param,
+    validate_config,
+)
+from crane_sim.testbed_protocol import DeviceState, Status
+
+ARMED = int(Status.ARMED)
+T0_NS = 1_700_000_000 * 10**9  # host clock: an epoch-sized stamp, as in real runs
+
+
+class Rig:
+    """A board feeding the core one frame per millisecond, and a controller."""
+
+    def __init__(self, **cfg) -> None:
+        self.core = DriverCore(DriverConfig(**cfg), 0.0)
+        self.t = 0.0  # [s] host monotonic
+        self.us = 0  # board clock
+        self.trolley = 0
+        self.swing = 0
+        self.status = 0
+        self.applied = 0.0
+
+    def frame(self, dt: float = 1e-3, **kw):
+        self.t += dt
+        self.us += round(dt * 1e6)
+        for k, v in kw.items():
+            setattr(self, k, v)
+        st = DeviceState(self.us, self.trolley, self.swing, self.applied, 0, self.status)
+        return self.core.on_device_state(st, self.t, T0_NS + round(self.t * 1e9))
+
+    def command(self, force: float) -> None:
+        self.core.on_force_command(force, self.t)
+
+    def run(self, seconds: float, force: float | None = None) -> list[float]:
+        """Frames (and commands, if given) for ``seconds``; the outputs sent each period."""
+        out = []
+        for _ in range(round(seconds / 1e-3)):
+            self.frame()
+            if force is not None:
+                self.command(force)
+            out.append(self.core.output(self.t))
+        return out
+
+    def arm(self, force: float = 5.0) -> None:
+        self.run(0.005, force)
+        ok, msg = self.core.arm(self.t)
+        assert ok, msg
+        assert self.core.mode is Mode.ARMING
+        assert self.core.device_arm_request(self.t) is True
+        self.status |= ARMED
+        self.frame()
+        self.command(force)
+        assert self.core.mode is Mode.ARMED
+
+
+def test_the_parameter_schema_names_every_config_field_in_order():
+    assert [p.name for p in DRIVER_PARAMS] == [f.name for f in fields(DriverConfig)]
+    for p in DRIVER_PARAMS:
+        assert check_param(p.name, p.default) == "", p.name
+        assert getattr(DriverConfig(), p.name) == p.default
+
+
+# --- calibration --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "cfg, trolley, swing, x, theta",
+    [
+        ({}, 60000, 0, 0.6, 0.0),
+        ({}, -5000, 1304, -0.05, 1304 / (16384 / (2 * math.pi))),
+        ({"counts_per_metre": 2000.0, "trolley_zero_counts": 1000}, 2200, 0, 0.6, 0.0),
+        ({"trolley_sign": -1, "trolley_zero_counts": 50000}, -10000, 0, 0.6, 0.0),
+        ({"counts_per_radian": 1e3, "swing_zero_counts": -300, "swing_sign": -1}, 0, -400, 0, 0.1),
+        ({"trolley_zero_counts": 2**31 - 1}, 2**31 - 1, 0, 0.0, 0.0),
+    ],
+)  # fmt: skip
+def test_counts_become_si_through_scale_zero_and_sign(cfg, trolley, swing, x, theta):
+    rig = Rig(**cfg)
+    s = rig.frame(trolley=trolley, swing=swing)
+    assert s.x == pytest.approx(x, abs=1e-12)
+    assert s.theta == pytest.approx(theta, abs=1e-12)
+
+
+def test_force_sign_flips_the_wire_force_and_the_reported_force():
+    rig = Rig(force_sign=-1, max_slew=1e7)
+    rig.arm(force=4.0)
+    rig.applied = -4.0  # the board applies what it was sent, in its own sign
+    s = rig.frame()
+    assert rig.core.wire_force(rig.t) == pytest.approx(-4.0)
+    assert s.force == pytest.approx(4.0)
+
+
+# --- velocity -----------------------------------------------------------------------------
+
+
+def test_filtered_derivative_recovers_a_ramp_slope_exactly():
+    f = FilteredDerivative(20.0)
+    for k in range(400):
+        v = f.update(0.3 * k * 1e-3 - 0.1, k * 1e-3)
+    assert v == pytest.approx(0.3, rel=1e-9)
+
+
+def test_filtered_derivative_is_about_3_db_down_at_its_cutoff():
+    fc = 20.0
+    f = FilteredDerivative(fc)
+    w = 2 * math.pi * fc
+    peak = 0.0
+    for k in range(2000):
+        t = k * 1e-3
+        v = f.update(math.sin(w * t), t)
+        if t > 1.0:
+            peak = max(peak, abs(v))
+    assert peak / w == pytest.approx(1 / math.sqrt(2), abs=0.04)
+
+
+def test_filtered_derivative_ignores_a_repeated_timestamp():
+    f = FilteredDerivative(20.0)
+    f.update(0.0, 0.0)
+    v = f.update(1.0, 0.001)
+    assert f.update(5.0, 0.001) == v
+
+
+def test_velocity_of_a_quantised_encoder_tracks_a_constant_speed():
+    rig = Rig()
+    speeds = []
+    for k in range(1, 600):
+        s = rig.frame(trolley=round(0.2 * k * 1e-3 * 100000), swing=round(0.1 * k * 1e-3 * 2607.6))
+        if k > 200:
+            speeds.append((s.x_dot, s.theta_dot))
+    assert max(abs(v - 0.2) for v, _ in speeds) < 0.005  # [m/s], 1 count = 10 µm
+    # [rad/s]: 1 count = 0.38 mrad arrives every 3.8 ms, a ripple the filter leaves at ~0.02
+    assert max(abs(w - 0.1) for _, w in speeds) < 0.03
+
+
+def test_velocity_uses_the_board_clock_not_the_arrival_time():
+    rig = Rig()
+    for k in range(1, 300):
+        rig.t += random.Random(k).uniform(0.0, 0.004)  # host jitter: arrivals bunch up
+        s = rig.frame(dt=1e-3, trolley=round(0.25 * k * 1e-3 * 100000))
+    assert s.x_dot == pytest.approx(0.25, abs=0.003)
+
+
+# --- the board clock ------------------------------------------------------------------------
+
+
+def test_board_clock_unwraps_the_u32_and_stamps_keep_its_spacing():
+    c = DeviceClock()
+    rng = random.Random(5)
+    start_us = 2**32 - 5_000  # wraps after 5 frames
+    stamps, board, raw = [], [], []
+    for k in range(400):
+        true_ns = T0_NS + k * 1_000_000
+        latency = 900_000 if k == 0 else rng.randrange(60_000, 600_000)
+        b, s, restarted = c.update((start_us + k * 1000) % 2**32, true_ns + latency)
+        assert not restarted
+        stamps.append(s - true_ns)
+        board.append(b)
+        raw.append(s)
+    spacing = [s2 - s1 for s1, s2 in itertools.pairwise(raw[200:])]
+    # 1 ms, plus at most the 200 ppm creep, except where a new minimum latency pulls back.
+    regular = [d for d in spacing if 1_000_000 <= d <= 1_000_200]
+    assert len(regular) >= 0.9 * len(spacing)
+    assert board[-1] == pytest.approx(0.399, abs=1e-12)
+    assert all(b2 > b1 for b1, b2 in itertools.pairwise(board))
+    # After a few hundred frames the stamp sits at the minimum latency, not the jitter.
+    assert 60_000 <= stamps[-1] < 80_000
+
+
+def test_stamps_strictly_increase_even_when_the_offset_drops():
+    c = DeviceClock()
+    _, s1, _ = c.update(0, T0_NS + 5_000_000)  # a very late first frame
+    _, s2, _ = c.update(1000, T0_NS + 1_000_100)  # then an early one
+    assert s2 > s1
+
+
+def test_a_board_clock_jumping_back_is_a_restart():
+    rig = Rig()
+    for _ in range(10):
+        rig.frame(trolley=rig.trolley + 100)
+    rig.us = 0
+    s = rig.frame(trolley=rig.trolley + 100)
+    assert rig.core.counters.device_restarts == 1
+    assert s.x_dot == 0.0 and s.device_time == 0.0
+
+
+# --- disarmed means zero --------------------------------------------------------------------
+
+
+def test_a_driver_that_was_never_armed_sends_zero_whatever_happens():
+    rig = Rig()
+    rng = random.Random(1)
+    for _ in range(3000):
+        r = rng.random()
+        if r < 0.6:
+            rig.frame(trolley=rng.randrange(-(10**6), 10**6), status=rng.choice([0, 0, ARMED]))
+        elif r < 0.9:
+            rig.command(rng.choice([rng.uniform(-500, 500), math.nan, math.inf, 0.0]))
+        else:
+            rig.t += rng.uniform(0, 0.1)
+            rig.core.tick(rig.t)
+        assert rig.core.output(rig.t) == 0.0
+        assert rig.core.device_arm_request(rig.t) is not True
+    assert rig.core.mode is Mode.DISARMED
+
+
+def test_a_board_reporting_armed_to_a_disarmed_driver_is_told_to_disarm():
+    rig = Rig()
+    rig.frame(status=ARMED)
+    assert rig.core.device_arm_request(rig.t) is False
+    rig.frame()
+    assert rig.core.device_arm_request(rig.t) is None  # rate-limited
+    rig.frame(dt=ARM_RETRY_INTERVAL)
+    assert rig.core.device_arm_request(rig.t) is False
+
+
+# --- arming ---------------------------------------------------------------------------------
+
+
+def _no_frame(rig):
+    pass
+
+
+def _stale_frames(rig):
+    rig.run(0.01, 1.0)
+    rig.t += 0.06
+    rig.command(1.0)
+
+
+def _no_command(rig):
+    rig.run(0.01)
+
+
+def _stale_command(rig):
+    rig.run(0.01, 1.0)
+    rig.run(0.03)
+
+
+def _swinging(rig):
+    rig.run(0.01, 1.0)
+    rig.frame(swing=round(0.4 * 2607.6))
+    rig.command(1.0)
+
+
+def _nan_command(rig):
+    rig.run(0.01, 1.0)
+    rig.run(0.03)
+    rig.command(math.nan)
+
+
+@pytest.mark.parametrize(
+    "setup, reason",
+    [
+        (_no_frame, "no device frame received"),
+        (_stale_frames, "stale"),
+        (_no_command, "start the controller before arming"),
+        (_stale_command, "no force_command in the last 20 ms"),
+        (_nan_command, "no force_command in the last 20 ms"),
+        (_swinging, "max_swing"),
+    ],
+)
+def test_arm_is_refused_without_fresh_valid_state_and_command(setup, reason):
+    rig = Rig()
+    setup(rig)
+    ok, msg = rig.core.arm(rig.t)
+    assert not ok and reason in msg
+    assert rig.core.mode is not Mode.ARMING and rig.core.output(rig.t) == 0.0
+
+
+def test_arming_waits_for_the_board_then_force_follows_the_command_through_the_slew_limit():
+    rig = Rig(max_slew=1000.0)
+    rig.run(0.005, 8.0)
+    assert rig.core.arm(rig.t)[0]
+    assert rig.core.device_arm_request(rig.t) is True
+    assert rig.run(0.003, 8.0) == [0.0, 0.0, 0.0]  # ARMING: still 0 N
+    assert rig.core.mode is Mode.ARMING
+    rig.status = ARMED
+    out = rig.run(0.012, 8.0)
+    assert rig.core.mode is Mode.ARMED
+    # The ramp starts at the confirming frame: 1000 N/s, one period apart.
+    assert out[:4] == pytest.approx([0.0, 1.0, 2.0, 3.0])
+    assert out[-1] == pytest.approx(8.0)
+
+
+def test_arm_not_confirmed_by_the_board_is_a_fault():
+    rig = Rig()
+    rig.run(0.005, 1.0)
+    assert rig.core.arm(rig.t)[0]
+    rig.run(ARM_CONFIRM_TIMEOUT + 0.01, 1.0)
+    assert Fault.ARM_NOT_CONFIRMED in rig.core.faults
+    assert rig.core.mode is Mode.FAULT
+
+
+# --- every fault: zero at once, latched, reported, cleared only by reset ---------------------
+
+
+def _stop_commands(rig):
+    rig.run(0.03)
+
+
+def _send_nan(rig):
+    rig.command(math.nan)
+
+
+def _silence_board(rig):
+    rig.t += 0.051
+    rig.core.tick(rig.t)
+
+
+def _estop_button(rig):
+    rig.frame(status=rig.status | Status.ESTOP)
+
+
+def _amp_fault(rig):
+    rig.frame(status=rig.status | Status.AMP_FAULT)
+
+
+def _left_switch(rig):
+    rig.frame(status=rig.status | Status.LIMIT_LEFT)
+
+
+def _right_switch(rig):
+    rig.frame(status=rig.status | Status.LIMIT_RIGHT)
+
+
+def _board_disarms(rig):
+    rig.frame(status=int(Status.HOST_TIMEOUT))
+
+
+def _big_swing(rig):
+    rig.frame(swing=round(0.36 * 2607.6))
+
+
+def _estop_service(rig):
+    rig.core.emergency_stop(rig.t)
+
+
+def _clear_status(rig):
+    rig.frame(status=0)
+    rig.frame()
+
+
+FAULT_CASES = [
+    (_stop_commands, Fault.COMMAND_TIMEOUT, True, None),
+    (_send_nan, Fault.NON_FINITE_COMMAND, True, None),
+    (_silence_board, Fault.DEVICE_TIMEOUT, True, "no fresh device frames"),
+    (_estop_button, Fault.EMERGENCY_STOP, False, "emergency stop still pressed"),
+    (_amp_fault, Fault.AMPLIFIER_FAULT, False, "amplifier fault still reported"),
+    (_left_switch, Fault.LIMIT_SWITCH_LEFT, False, "x-min end switch still pressed"),
+    (_right_switch, Fault.LIMIT_SWITCH_RIGHT, False, "x-max end switch still pressed"),
+    (_board_disarms, Fault.DEVICE_DISARMED, False, None),
+    (_big_swing, Fault.MAX_SWING, False, None),
+    (_estop_service, Fault.EMERGENCY_STOP_SERVICE, False, None),
+]
+
+
+@pytest.mark.parametrize(
+    "trigger, fault, watchdog, persists", FAULT_CASES, ids=[c[1].value for c in FAULT_CASES]
+)
+def test_every_fault_zeroes_the_force_at_once_latches_and_needs_a_reset(
+    trigger, fault, watchdog, persists
+):
+    rig = Rig(max_slew=100.0)  # slow slew: the drop to 0 N must not follow it
+    rig.arm(force=5.0)
+    rig.run(0.1, 5.0)
+    assert rig.core.out == pytest.approx(5.0)
+    rig.core.take_zero_request()
+
+    trigger(rig)
+    c = rig.core
+    assert c.mode is Mode.FAULT
+    assert fault in c.faults and c.faults[fault].reason
+    assert fault.value in c.fault_names()
+    assert c.output(rig.t) == 0.0
+    assert c.take_zero_request() is True  # the node sends 0 N right away
+    if ARMED & rig.status:  # a board that still reports ARMED is sent DISARM
+        assert c.device_arm_request(rig.t) is False
+    assert c.counters.watchdog_trips == (1 if watchdog else 0)
+    assert any(e.startswith(f"FAULT {fault.value}") for e in c.drain_events())
+
+    # Latched: fresh valid commands and frames do not bring the force back.
+    rig.status &= ~ARMED
+    if persists is None or fault is Fault.DEVICE_TIMEOUT:
+        assert max(abs(f) for f in rig.run(0.05, 5.0)) == 0.0
+        assert c.mode is Mode.FAULT
+    ok, msg = c.arm(rig.t)
+    assert not ok and "reset" in msg
+
+    if persists:
+        if fault is not Fault.DEVICE_TIMEOUT:
+            rig.frame()
+        else:
+            rig.t += 0.1
+        ok, msg = c.reset(rig.t)
+        assert not ok and persists in msg
+        assert c.mode is Mode.FAULT
+        _clear_status(rig)
+    if fault is Fault.MAX_SWING:
+        rig.frame(swing=0)
+    ok, msg = c.reset(rig.t)
+    assert ok, msg
+    assert c.mode is Mode.DISARMED and not c.faults
+    assert max(abs(f) for f in rig.run(0.01, 5.0)) == 0.0  # reset never re-arms
+    rig.status = 0
+    rig.frame()
+    rig.arm(force=5.0)
+
+
+def test_command_watchdog_trips_just_after_command_timeout_and_not_before():
+    rig = Rig(command_timeout=0.02)
+    rig.arm()
+    t_last = rig.t
+    rig.core.tick(t_last + 0.0199)
+    assert rig.core.mode is Mode.ARMED
+    rig.t = t_last + 0.0201
+    rig.frame(dt=0.0)
+    assert Fault.COMMAND_TIMEOUT in rig.core.faults
+
+
+def test_device_watchdog_trips_just_after_device_timeout_and_not_before():
+    rig = Rig(device_timeout=0.05)
+    rig.arm()
+    t_last = rig.t
+    rig.command(5.0)
+    rig.core.on_force_command(5.0, t_last + 0.0199)
+    rig.core.tick(t_last + 0.0199)
+    assert rig.core.mode is Mode.ARMED
+    rig.core.on_force_command(5.0, t_last + 0.0499)
+    rig.core.tick(t_last + 0.0499)
+    assert rig.core.mode is Mode.ARMED
+    rig.core.tick(t_last + 0.0501)
+    assert Fault.DEVICE_TIMEOUT in rig.core.faults
+
+
+def test_a_silent_board_while_disarmed_is_not_latched_but_arming_refuses_it():
+    rig = Rig()
+    rig.run(0.01, 1.0)
+    rig.t += 1.0
+    rig.core.tick(rig.t)
+    assert rig.core.mode is Mode.DISARMED and not rig.core.faults
+    assert "stale" in rig.core.arm(rig.t)[1]
+
+
+def test_a_pressed_emergency_stop_latches_even_while_disarmed():
+    rig = Rig()
+    rig.frame(status=int(Status.ESTOP))
+    assert rig.core.mode is Mode.FAULT and Fault.EMERGENCY_STOP in rig.core.faults
+
+
+def test_disarm_zeroes_at_once_and_sends_disarm():
+    rig = Rig(max_slew=10.0)
+    rig.arm(force=5.0)
+    rig.run(0.5, 5.0)
+    assert rig.core.out > 1.0
+    rig.core.take_zero_request()
+    ok, _ = rig.core.disarm()
+    assert ok and rig.core.mode is Mode.DISARMED
+    assert rig.core.take_zero_request() and rig.core.output(rig.t) == 0.0
+    assert rig.core.device_arm_request(rig.t) is False
+
+
+# --- limits ---------------------------------------------------------------------------------
+
+
+def test_force_is_saturated_at_max_force():
+    rig = Rig(max_force=20.0, max_slew=1e7)
+    rig.arm(force=35.0)
+    assert rig.run(0.002, 35.0)[-1] == 20.0
+    assert rig.run(0.002, -35.0)[-1] == -20.0
+    assert rig.core.counters.saturated_outputs > 0
+
+
+@pytest.mark.parametrize(
+    "x, force, passes",
+    [
+        (1.05, 5.0, False),  # at travel_max, pushing out
+        (1.08, 5.0, False),  # beyond it
+        (1.08, -5.0, True),  # beyond it, pulling back inside
+        (1.04, 5.0, True),  # inside
+        (-0.05, -5.0, False),
+        (-0.07, 5.0, True),
+        (-0.04, -5.0, True),
+    ],
+)
+def test_travel_limits_block_outward_force_and_pass_inward_force(x, force, passes):
+    rig = Rig(travel_min=-0.05, travel_max=1.05, max_slew=1e7)
+    rig.trolley = round(x * 100000)
+    rig.arm(force=force)
+    out = rig.run(0.003, force)[-1]
+    assert out == (force if passes else 0.0)
+
+
+def test_slew_limit_bounds_the_rise_and_the_fall_of_normal_commands():
+    rig = Rig(max_slew=2000.0)
+    rig.arm(force=10.0)
+    out = rig.run(0.01, 10.0)
+    steps = [b - a for a, b in zip([0.0, *out], out, strict=False)]
+    assert max(steps) <= 2.0 + 1e-9 and out[-1] == pytest.approx(10.0)
+    out = rig.run(0.01, -10.0)
+    steps = [b - a for a, b in zip([10.0, *out], out, strict=False)]
+    assert min(steps) >= -2.0 - 1e-9 and out[-1] == pytest.approx(-10.0)
+    assert rig.core.counters.slew_limited_outputs >= 10
+
+
+# --- parameters -----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "values, reason",
+    [
+        ({"counts_per_metre": 0.0}, "counts_per_metre must be > 0"),
+        ({"counts_per_radian": -3.0}, "counts_per_radian must be > 0"),
+        ({"trolley_sign": 0}, "trolley_sign must be -1 or +1"),
+        ({"swing_sign": 2}, "swing_sign must be -1 or +1"),
+        ({"trolley_zero_counts": 1.5}, "must be an integer"),
+        ({"command_timeout": math.nan}, "must be finite"),
+        ({"max_force": "fifty"}, "must be a number"),
+        ({"max_swing": 2.0}, "max_swing must be > 0 and <= 1.5708 rad"),
+        ({"velocity_cutoff_hz": 0.0}, "velocity_cutoff_hz must be > 0"),
+        ({"travel_min": 0.5, "travel_max": 0.5}, "travel_min must be < travel_max"),
+        ({"bogus": 1.0}, "unknown driver parameter 'bogus'"),
+    ],
+)
+def test_bad_parameters_are_rejected_with_a_reason(values, reason):
+    assert reason in validate_config(values)
+
+
+def test_live_changes_are_cross_checked_against_the_current_values():
+    core = DriverCore(DriverConfig(), 0.0)
+    assert "travel_min must be < travel_max" in core.check_update({"travel_min": 2.0})
+    assert core.check_update({"travel_min": 2.0, "travel_max": 3.0}) == ""
+
+
+def test_calibration_changes_are_refused_while_armed_and_accepted_while_disarmed():
+    rig = Rig()
+    rig.arm()
+    assert "disarm before changing calibration" in rig.core.check_update({"trolley_sign": -1})
+    assert rig.core.check_update({"max_force": 10.0}) == ""  # limits stay live
+    rig.core.disarm()
+    assert rig.core.check_update({"trolley_sign": -1}) == ""
+
+
+def test_a_new_max_force_applies_on_the_next_output():
+    rig = Rig(max_slew=1e7)
+    rig.arm(force=30.0)
+    assert rig.run(0.002, 30.0)[-1] == 30.0
+    rig.core.set_config(rig.core.config.with_(max_force=12.0))
+    assert rig.run(0.001, 30.0)[-1] == 12.0
