@@ -111,8 +111,17 @@ def run_all(laws, cases, duration: float, dt: float, params_dir: Path = PARAMS):
     return trajs, rows
 
 
-def _fmt(v: float) -> str:
-    return "n/a" if isinstance(v, float) and math.isnan(v) else f"{v:.4g}"
+_DECIMALS = {"_s": 2, "_m": 4, "_deg": 3, "_n": 1, "_n2s": 1}
+
+
+def _fmt(key: str, v: float) -> str:
+    """A metric for the Markdown table: n/a when undefined, fixed decimals per unit."""
+    if isinstance(v, float) and math.isnan(v):
+        return "n/a"
+    for suffix, n in _DECIMALS.items():
+        if key.endswith(suffix):
+            return f"{round(v, n) + 0.0:.{n}f}"  # + 0.0: no "-0.0000"
+    return f"{v:.4g}"
 
 
 def write_csv(rows, path: Path) -> None:
@@ -139,7 +148,9 @@ def write_markdown(rows, path: Path, command: str) -> None:
         lines.append("| law | " + " | ".join(METRIC_KEYS) + " |")
         lines.append("|---|" + "---:|" * len(METRIC_KEYS))
         for r in sub:
-            lines.append(f"| {r['law']} | " + " | ".join(_fmt(r[k]) for k in METRIC_KEYS) + " |")
+            lines.append(
+                f"| {r['law']} | " + " | ".join(_fmt(k, r[k]) for k in METRIC_KEYS) + " |"
+            )
         lines.append("")
     path.write_text("\n".join(lines))
 
@@ -174,9 +185,7 @@ def plot_case(case: str, trajs: dict, path: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(
-        prog="scripts/compare", description=__doc__.split("\n\n")[0]
-    )
+    ap = argparse.ArgumentParser(prog="scripts/compare", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, help="output folder (default runs/compare-<date-time>)")
     ap.add_argument("--duration", type=float, default=20.0, help="run length [s] (20)")
     ap.add_argument("--dt", type=float, default=1e-3, help="sample period [s] (0.001)")
@@ -197,8 +206,10 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--duration and --dt must be > 0")
     out = args.out or ROOT / "runs" / f"compare-{_dt.datetime.now():%Y%m%d-%H%M%S}"
     if out.exists() and any(out.iterdir()):
-        print(f"scripts/compare: {out} exists and is not empty; choose another --out",
-              file=sys.stderr)
+        print(
+            f"scripts/compare: {out} exists and is not empty; choose another --out",
+            file=sys.stderr,
+        )
         return 2
     out.mkdir(parents=True, exist_ok=True)
 

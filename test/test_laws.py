@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import random
 import re
@@ -199,7 +200,7 @@ def test_apdsmc_int_theta_is_the_trapezoidal_integral_of_theta():
     dt, th = 1e-3, [0.0, 0.01, 0.03, 0.02, -0.01]
     for k, v in enumerate(th):
         law.update(PlantState(0.0, 0.0, v, 0.0), dt if k else 0.0)
-    expect = sum(0.5 * dt * (a + b) for a, b in zip(th, th[1:], strict=False))
+    expect = sum(0.5 * dt * (a + b) for a, b in itertools.pairwise(th))
     assert dict(zip(law.labels, law.record(), strict=True))["int_theta_rads"] == pytest.approx(
         expect, rel=1e-12
     )
@@ -223,7 +224,7 @@ def test_p_hat_update_is_plus_sigma_inverse_omega_s_dt():
     law = started(APDSMCLaw, sigma=[2.0, 4.0, 5.0])
     dt = 1e-3
     law.update(MOVING, dt)
-    x, v, th, w = MOVING
+    _, v, th, w = MOVING
     s = v - 8.0 * th - 10.0 * w
     omega = (-(18.0) * w, -math.tanh(v / 0.01), abs(v) * v)
     assert law.p_hat == pytest.approx(

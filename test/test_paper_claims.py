@@ -157,7 +157,7 @@ def test_every_law_still_reaches_the_target_in_cases_1_and_2(law, case):
 
 
 def test_apdsmc_swing_stays_small_under_the_case_3_push():
-    tr, m = run("apdsmc", "disturbance")
+    tr, _ = run("apdsmc", "disturbance")
     after = np.abs(np.degrees(tr.theta[tr.t >= 8.0]))
     assert after.max() < 2.0
     assert after[tr.t[tr.t >= 8.0] >= 15.0].max() < 0.1
@@ -187,7 +187,9 @@ def test_apdsmc_rejects_a_push_with_no_net_impulse():
     # shifted and the trolley returns to where it stops without any disturbance.
     push = PayloadPulse(8.0, 8.5, case3_disturbance().force)
     pull = PayloadPulse(8.5, 9.0, -case3_disturbance().force)
-    tr = simulate(APDSMCLaw(), NOMINAL, DURATION, target=TARGET, payload_force=lambda t: push(t) + pull(t))
+    tr = simulate(
+        APDSMCLaw(), NOMINAL, DURATION, target=TARGET, payload_force=lambda t: push(t) + pull(t)
+    )
     assert abs(tr.x[-1] - run("apdsmc")[0].x[-1]) < 0.005
     assert abs(tr.x[-1] - TARGET) < TOL
 
@@ -239,3 +241,18 @@ def test_ecc_and_apdsmc_share_the_int_theta_structure():
         gain = 8.0
         assert tr.x[-1] == pytest.approx(TARGET + gain * tr.record[label][-1], abs=0.01)
     assert ECCLaw().gains["lambda_theta"] == APDSMCLaw().gains["gamma"] == 8.0
+
+
+def test_sign_instead_of_tanh_chatters_at_the_sample_rate():
+    # Eq. (17) vs (19): why the paper moves to tanh. With sign(s) at 1 kHz the force
+    # switches by 2 k_s = 20 N between samples once s is near 0; the trolley then dithers
+    # in the Coulomb friction and ends short of the target (measured -6.6 cm), which is
+    # what this suite's use_sign = 1 is for: the chattering comparison, not positioning.
+    tanh_run = run("apdsmc")[0]
+    sign_run = simulate(APDSMCLaw({"use_sign": 1.0}), NOMINAL, DURATION, target=TARGET)
+    late = tanh_run.t >= 10.0
+    tv_tanh = np.sum(np.abs(np.diff(tanh_run.force[late])))
+    tv_sign = np.sum(np.abs(np.diff(sign_run.force[late])))
+    assert tv_sign > 1000 * tv_tanh
+    assert np.ptp(sign_run.force[late]) > 15.0
+    assert abs(sign_run.x[-1] - TARGET) > TOL > abs(tanh_run.x[-1] - TARGET)

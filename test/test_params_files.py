@@ -7,11 +7,12 @@ from pathlib import Path
 
 import pytest
 import yaml
-from helpers import ROOT
 
 from crane_control.laws import LAWS
 from crane_sim.model import PARAM_UNITS, CraneParams, case3_disturbance, validate_params
 from crane_sim.plant import validate_settings
+
+from helpers import ROOT
 
 PARAMS = ROOT / "params"
 FILES = sorted(p.name for p in PARAMS.glob("*.yaml"))

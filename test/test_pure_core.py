@@ -12,6 +12,15 @@ PURE_MODULES = [
     "crane_sim.model",
     "crane_sim.plant",
     "crane_control.laws",
+    "crane_control.laws.common",
+    "crane_control.laws.apdsmc",
+    "crane_control.laws.lqr",
+    "crane_control.laws.ecc",
+    "crane_control.laws.smc",
+    "crane_control.laws.pd",
+    "crane_control.loop",
+    "crane_control.simulate",
+    "crane_control.metrics",
     "crane_control.csvlog",
 ]
 FORBIDDEN = ("rclpy", "sensor_msgs", "std_msgs", "rcl_interfaces", "diagnostic_msgs")

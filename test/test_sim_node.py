@@ -11,6 +11,7 @@ import time
 
 import pytest
 
+from crane_msgs_py.topics import LOCKSTEP_T0_NS
 from crane_sim.model import CraneParams, PayloadPulse, PlantState, rk4_step, simulate_open_loop
 
 from helpers import spin_until
@@ -327,7 +328,7 @@ def test_lockstep_trajectory_equals_the_offline_model(start_node, probe):
     assert len(p.states) == steps + 2, "states 0..N and the final zero-force sample"
     worst = 0.0
     for k, ((stamp, msg), want) in enumerate(zip(p.states, expected, strict=True)):
-        assert stamp == round(k * 1e9 / rate), f"sample {k}: stamp is k*dt from 0"
+        assert stamp == LOCKSTEP_T0_NS + round(k * 1e9 / rate), f"sample {k}: stamp is 1 s + k*dt"
         worst = max(worst, *(abs(a - b) for a, b in zip(state_of(msg), want, strict=True)))
         want_effort = 0.0 if k == 0 or k == steps + 1 else forces[k - 1]
         assert msg.effort[0] == want_effort, f"sample {k}: effort = force of the step"

@@ -339,6 +339,7 @@ class Fault(Enum):
     MAX_SWING = "max_swing"
     DEVICE_DISARMED = "device_disarmed"
     ARM_NOT_CONFIRMED = "arm_not_confirmed"
+    INTERNAL_ERROR = "internal_error"  # the driver itself failed (a bug): stop safely
 
 
 WATCHDOG_FAULTS = frozenset(
@@ -609,6 +610,10 @@ class DriverCore:
         self._arm_request_time = None
         self.events.append(f"reset: cleared {cleared}")
         return True, f"cleared {cleared}; disarmed, call ~/arm to drive again"
+
+    def internal_error(self, now: float, reason: str) -> None:
+        """The node's I/O failed unexpectedly: latch, so nothing runs unwatched."""
+        self._latch(Fault.INTERNAL_ERROR, now, reason)
 
     def emergency_stop(self, now: float) -> tuple[bool, str]:
         self._latch(Fault.EMERGENCY_STOP_SERVICE, now, "~/emergency_stop called")

@@ -23,9 +23,11 @@ from __future__ import annotations
 
 import ipaddress
 import math
+import select
 import socket
 import threading
 import time
+import traceback
 from dataclasses import replace
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -114,26 +116,27 @@ class UdpTransport:
             raise StartupError(
                 f"cannot use UDP {addr[0]}:{port} from local port {local_port}: {e}"
             ) from e
-        self.sock.settimeout(READ_TIMEOUT)
+        # Non-blocking, waited on with select(): a socket timeout would also apply to
+        # each datagram of the drain loop below and stall it.
+        self.sock.setblocking(False)
         self.describe = f"udp {addr[0]}:{port} (local port {self.sock.getsockname()[1]})"
 
     def read(self) -> list[bytes]:
-        try:
-            out = [self.sock.recv(2048)]
-        except (TimeoutError, ConnectionRefusedError):  # refused: no board there (yet)
+        if not select.select([self.sock], [], [], READ_TIMEOUT)[0]:
             return []
-        for _ in range(255):  # drain what queued up, without waiting
+        out = []
+        for _ in range(256):  # drain what queued up, without waiting
             try:
-                out.append(self.sock.recv(2048, socket.MSG_DONTWAIT))
-            except (BlockingIOError, ConnectionRefusedError):
+                out.append(self.sock.recv(2048))
+            except (BlockingIOError, ConnectionRefusedError):  # refused: no board (yet)
                 break
         return out
 
     def write(self, data: bytes) -> None:
         try:
             self.sock.send(data)
-        except ConnectionRefusedError:
-            pass  # the board is not listening (yet); the watchdog handles a dead link
+        except (ConnectionRefusedError, BlockingIOError):
+            pass  # no board listening (yet), or a full queue: the watchdogs handle both
 
     def close(self) -> None:
         self.sock.close()
@@ -319,39 +322,52 @@ class DriverNode(Node):
     # --- device I/O (reader thread) -----------------------------------------------------
 
     def _io_loop(self) -> None:
-        t = self._transport
-        core = self._core
         while not self._stop.is_set():
             try:
-                chunks = t.read()
-            except Exception as e:  # a pulled USB cable, a closed socket: keep watching
-                chunks = []
-                self._read_errors += 1
-                self._last_io_error = f"read: {e}"
-                time.sleep(READ_TIMEOUT)
-            now = time.monotonic()
-            host_ns = self.get_clock().now().nanoseconds
-            samples = []
-            with self._lock:
-                for data in chunks:
-                    for r in self._receiver.feed(data):
-                        if isinstance(r.msg, DeviceState):
-                            samples.append(core.on_device_state(r.msg, now, host_ns))
-                core.tick(now)
-                self._after_change(now)
-                if samples:
-                    if not self._sent_since_frame:  # keep-alive: >= 1 command per period
-                        self._send_force(core.wire_force(now))
-                    self._sent_since_frame = False
-                if now - self._last_heartbeat >= HEARTBEAT_PERIOD:
-                    self._last_heartbeat = now
-                    self._send(Heartbeat(int(now * 1000)))
-                events = core.drain_events()
-            for s in samples:
-                self._pub.publish(
-                    self._writer.write(s.stamp_ns, s.x, s.x_dot, s.theta, s.theta_dot, s.force)
-                )
-            self._log(events)
+                self._io_once()
+            except Exception as e:  # a bug here must not leave an armed driver unwatched
+                now = time.monotonic()
+                with self._lock:
+                    self._core.internal_error(now, f"reader thread: {e!r}")
+                    self._after_change(now)
+                    events = self._core.drain_events()
+                self._log(events)
+                self.get_logger().error(traceback.format_exc())
+                time.sleep(0.1)
+
+    def _io_once(self) -> None:
+        """One read (<= READ_TIMEOUT), then everything the frames and the clock call for."""
+        core = self._core
+        try:
+            chunks = self._transport.read()
+        except Exception as e:  # a pulled USB cable, a closed socket: keep watching
+            chunks = []
+            self._read_errors += 1
+            self._last_io_error = f"read: {e}"
+            time.sleep(READ_TIMEOUT)
+        now = time.monotonic()
+        host_ns = self.get_clock().now().nanoseconds
+        samples = []
+        with self._lock:
+            for data in chunks:
+                for r in self._receiver.feed(data):
+                    if isinstance(r.msg, DeviceState):
+                        samples.append(core.on_device_state(r.msg, now, host_ns))
+            core.tick(now)
+            self._after_change(now)
+            if samples:
+                if not self._sent_since_frame:  # keep-alive: >= 1 command per period
+                    self._send_force(core.wire_force(now))
+                self._sent_since_frame = False
+            if now - self._last_heartbeat >= HEARTBEAT_PERIOD:
+                self._last_heartbeat = now
+                self._send(Heartbeat(int(now * 1000)))
+            events = core.drain_events()
+        for s in samples:
+            self._pub.publish(
+                self._writer.write(s.stamp_ns, s.x, s.x_dot, s.theta, s.theta_dot, s.force)
+            )
+        self._log(events)
 
     # --- executor callbacks -------------------------------------------------------------
 
@@ -407,7 +423,6 @@ class DriverNode(Node):
                 "bad_headers": lc.bad_header,
                 "bad_versions": lc.bad_version,
                 "unknown_types": lc.unknown_type,
-                "bad_lengths": lc.bad_length,
                 "invalid_payloads": lc.invalid_payload,
                 "garbage_bytes": lc.garbage_bytes,
                 "dropped_frames": lc.dropped,

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, ParameterEvent, ParameterType
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
@@ -180,8 +181,13 @@ class CraneLogger(Node):
             qos_profile_parameter_events,
         )
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
-        self.create_timer(float(p.get("flush_period")), self._on_flush)
-        self.create_timer(float(p.get("diagnostics_period")), self._publish_diagnostics)
+        # Timers on the steady clock: with use_sim_time a paused or slow simulation must not
+        # hold back the flushing (durability is about wall time).
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(float(p.get("flush_period")), self._on_flush, clock=steady)
+        self.create_timer(
+            float(p.get("diagnostics_period")), self._publish_diagnostics, clock=steady
+        )
 
         self._snapshot: dict[str, dict[str, object]] = {
             _fqn(self.get_namespace(), self.get_name()): {
@@ -198,7 +204,9 @@ class CraneLogger(Node):
             self._remotes[fqn] = _Remote(name, fqn, AsyncParameterClient(self, name))
         self._snapshot_deadline = time.monotonic() + float(p.get("snapshot_timeout"))
         self._snapshot_written = False
-        self._snapshot_timer = self.create_timer(SNAPSHOT_POLL_S, self._snapshot_step)
+        self._snapshot_timer = self.create_timer(
+            SNAPSHOT_POLL_S, self._snapshot_step, clock=steady
+        )
         self.get_logger().info(
             f"logging to {self.log.folder} (flush every {p.get('flush_period')} s"
             + (f", finishing after {self.log.duration_s} s)" if self.log.duration_s else ")")

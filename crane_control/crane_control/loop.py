@@ -182,11 +182,11 @@ class ControlLoop:
             if stamp_ns == last:
                 c.duplicate_stamps += 1
                 return None
-            c.old_stamps += 1
             self._backward += 1
             if self._backward < self.resync_after:
+                c.old_stamps += 1
                 return None
-            c.clock_resets += 1
+            c.clock_resets += 1  # accepted, so not counted as an old stamp
             restart = True
         self._backward = 0
         if restart:

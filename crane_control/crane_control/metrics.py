@@ -123,7 +123,9 @@ def compute_metrics(
     if n == 0:
         raise ValueError("metrics need at least one sample")
     if any(a.size != n for a in arrs):
-        raise ValueError(f"t, x, x_dot, theta, force must have equal lengths, got {[a.size for a in arrs]}")
+        raise ValueError(
+            f"t, x, x_dot, theta, force must have equal lengths, got {[a.size for a in arrs]}"
+        )
     if not all(np.all(np.isfinite(a)) for a in arrs) or not math.isfinite(target):
         raise ValueError("metrics need finite samples and target")
     if n > 1 and not np.all(np.diff(t) > 0.0):

@@ -35,3 +35,11 @@ LAW_IDS = {"apdsmc": 0, "lqr": 1, "ecc": 2, "smc": 3, "pd": 4}
 """Numeric code of each control law in the ``law_id`` entry of ``controller_state``."""
 
 LAW_NAMES = {v: k for k, v in LAW_IDS.items()}
+
+LOCKSTEP_T0_NS = 1_000_000_000
+"""Stamp of the first lock-step sample [ns] (sim time 1 s, then +dt per step).
+
+Not 0: receivers treat a zero stamp as an unset header and drop the sample, and in
+lock-step a dropped sample would never be answered. ``crane_control.simulate`` stamps
+its samples the same way, so lock-step ROS runs and offline runs see identical dt.
+"""

@@ -7,15 +7,18 @@ lock-step mode) per the contract of ``crane_msgs_py``. See ``docs/sim.md``.
 Modes (parameter ``mode``, read-only)
 -------------------------------------
 ``realtime``
-    Steps on the wall clock. A steady-clock timer ticks at half the step period and each
-    tick makes every step whose deadline has passed, so a late or missed tick is caught up
-    and the average rate is the configured one. The stamp of sample ``n`` is the system
+    Steps on the wall clock. A steady-clock timer ticks ``ticks_per_step`` times per step
+    (default 2) and each tick makes the steps whose deadline has passed (at most
+    :data:`CATCH_UP_STEPS_PER_TICK`), so a late or missed tick is caught up and the average
+    rate is the configured one. The stamp of sample ``n`` is the system
     time of the first tick plus ``n * dt``, so stamps are exactly ``dt`` apart. When the
     loop falls more than ``max_catch_up`` seconds behind (a long pause of the machine), the
     backlog is not simulated: the plant freezes for the pause, one overrun is counted, and
     the stamps jump by the skipped time, so they keep tracking the wall clock.
 ``lockstep``
-    Publishes ``/clock`` and state ``k`` stamped ``k * dt`` (from 0), then waits for the
+    Publishes ``/clock`` and state ``k`` stamped ``1 s + k * dt``
+    (:data:`crane_msgs_py.topics.LOCKSTEP_T0_NS`: not 0, which receivers drop as an unset
+    header), then waits for the
     next ``force_command`` (the answer to state ``k``), steps with it and publishes state
     ``k + 1``. It starts once ``lockstep_min_subscribers`` joint_states subscribers and a
     force_command publisher are matched (plus a short settling time), runs as fast as the
@@ -47,7 +50,13 @@ from crane_msgs_py.params import (
 )
 from crane_msgs_py.qos import CLOCK_QOS, CONTROL_QOS, DIAGNOSTICS_QOS
 from crane_msgs_py.runtime import StartupError, main_for
-from crane_msgs_py.topics import CLOCK, DIAGNOSTICS, FORCE_COMMAND, JOINT_STATES
+from crane_msgs_py.topics import (
+    CLOCK,
+    DIAGNOSTICS,
+    FORCE_COMMAND,
+    JOINT_STATES,
+    LOCKSTEP_T0_NS,
+)
 from crane_sim.model import PARAM_UNITS, CraneParams, PayloadPulse, PlantState
 from crane_sim.plant import MODES, Plant, SampleClock, validate_settings
 
@@ -347,6 +356,8 @@ class CraneSimNode(Node):
         self._poll_timer.cancel()
         self.destroy_timer(self._poll_timer)
         self._lockstep_started = True
+        # Sim time starts at 1 s, not 0: receivers drop a zero stamp as an unset header.
+        self._samples.t0_stamp_ns = LOCKSTEP_T0_NS
         self.get_logger().info("lockstep: peers matched, publishing state 0")
         self._lockstep_publish()
 

@@ -92,8 +92,9 @@ class APDSMCLaw(CachedLaw):
         GainSpec(
             "sigma",
             (20.0, 20.0, 20.0),
-            "diag; units of P_i^2 per (N m/s) s",
-            "diagonal of the update gain matrix; eq. (18) uses its inverse",
+            "1",
+            "diagonal of the update gain matrix; eq. (18) uses its inverse (its units follow"
+            " the paper's dimensionally mixed regressor (14))",
             0.0,
             1e6,
             strict_lo=True,

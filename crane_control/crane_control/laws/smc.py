@@ -72,12 +72,21 @@ class SMCLaw(CachedLaw):
     name = "smc"
     GAINS = (
         GainSpec(
-            "lambda_11", 1.2, "1/s", "position weight of the surface, eq. (36)", 0.0, 1e3,
+            "lambda_11",
+            1.2,
+            "1/s",
+            "position weight of the surface, eq. (36)",
+            0.0,
+            1e3,
             strict_lo=True,
         ),
         GainSpec(
-            "lambda_21", -2.5, "m/(rad s)", "swing angle weight of the surface, eq. (36)",
-            -1e3, 1e3,
+            "lambda_21",
+            -2.5,
+            "m/(rad s)",
+            "swing angle weight of the surface, eq. (36)",
+            -1e3,
+            1e3,
         ),
         GainSpec(
             "alpha_21", -0.3, "m/rad", "swing rate weight of the surface, eq. (36)", -1e3, 0.0

@@ -1,0 +1,92 @@
+"""scripts/compare: every law x every case on the pure model, from the params/ files."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import math
+import subprocess
+import sys
+
+import pytest
+
+from crane_control.laws import LAWS
+from crane_sim.model import CraneParams, case3_disturbance
+
+from helpers import ROOT
+
+SCRIPT = ROOT / "scripts" / "compare.py"
+
+
+@pytest.fixture(scope="module")
+def compare():
+    spec = importlib.util.spec_from_file_location("compare", SCRIPT)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_cases_come_from_the_params_files_and_the_laws_keep_the_nominal_plant(compare):
+    for case, (plant_changes, has_disturbance) in {
+        "nominal": ({}, False),
+        "heavy_payload": ({"payload_mass": 2.05}, False),
+        "short_cable": ({"cable_length": 0.6}, False),
+        "disturbance": ({}, True),
+    }.items():
+        plant, disturbance, nominal, target = compare.load_case(case)
+        assert plant == CraneParams(**plant_changes)
+        assert nominal == CraneParams()
+        assert target == 0.6
+        assert (disturbance is not None) == has_disturbance
+        if disturbance is not None:
+            d = case3_disturbance()
+            assert (disturbance.start, disturbance.end) == (d.start, d.end)
+            assert disturbance.force == pytest.approx(d.force, rel=1e-5)
+
+
+def test_table1_gains_are_read_for_every_law(compare):
+    gains = compare.table1_gains()
+    assert set(gains) == set(LAWS)
+    assert gains["apdsmc"]["sigma"] == (20.0, 20.0, 20.0)
+    for law, g in gains.items():
+        assert LAWS[law].validate(g) == ""
+
+
+def test_compare_writes_csv_markdown_and_one_figure_per_case(tmp_path):
+    out = tmp_path / "cmp"
+    r = subprocess.run(
+        [sys.executable, SCRIPT, "--out", str(out), "--duration", "2"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 0, r.stderr
+    with open(out / "metrics.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == len(LAWS) * 4
+    assert {(row["case"], row["law"]) for row in rows} == {
+        (c, law)
+        for c in ("nominal", "heavy_payload", "short_cable", "disturbance")
+        for law in LAWS
+    }
+    assert all(math.isfinite(float(row["max_swing_deg"])) for row in rows)
+    md = (out / "metrics.md").read_text()
+    assert md.count("| apdsmc |") == 4 and "settling_time_s" in md
+    for case in ("nominal", "heavy_payload", "short_cable", "disturbance"):
+        png = out / f"compare-{case}.png"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+    # an existing, non-empty folder is never overwritten
+    again = subprocess.run(
+        [sys.executable, SCRIPT, "--out", str(out), "--duration", "1", "--no-plots"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert again.returncode == 2 and "exists" in again.stderr
+
+
+def test_compare_ros_is_not_implemented_yet():
+    r = subprocess.run(
+        [sys.executable, SCRIPT, "--ros"], capture_output=True, text=True, timeout=60
+    )
+    assert r.returncode == 2 and "not implemented yet" in r.stderr

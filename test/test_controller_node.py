@@ -1,0 +1,820 @@
+"""The controller node ``crane_controller``: one force per sample, live parameters, faults.
+
+Most tests run the node in-process and drive it in lock-step from the test: publish a
+JointState, wait for its force, step the pure model (``rk4_step``) with it, repeat. Each
+result is compared with the pure loop (``ControlLoop`` / ``simulate``) fed the same samples
+and the same changes at the same sample, so the node must be exactly the thin wrapper it
+claims to be, and nothing depends on machine load or timing. The installed ``apdsmc``
+executable is started as a process for the signal and start-up tests.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import time
+
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rcl_interfaces.msg import Log
+from rclpy.node import Node
+from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64, Float64MultiArray
+from std_srvs.srv import Trigger
+
+from crane_control.controller_node import NODE_NAME, ControllerNode
+from crane_control.laws import LAWS
+from crane_control.laws.base import ControlLaw, GainSpec
+from crane_control.loop import ControlLoop
+from crane_control.simulate import lockstep_stamp_ns, simulate
+from crane_msgs_py.convert import (
+    CONTROLLER_STATE_HEADER,
+    controller_state_labels,
+    controller_state_to_dict,
+    nanoseconds_to_stamp,
+)
+from crane_msgs_py.qos import CONTROL_QOS, DIAGNOSTICS_QOS
+from crane_msgs_py.runtime import make_executor
+from crane_msgs_py.topics import (
+    CONTROLLER_STATE,
+    DIAGNOSTICS,
+    FORCE_COMMAND,
+    JOINT_NAMES,
+    JOINT_STATES,
+    LAW_IDS,
+)
+from crane_sim.model import REST, CraneParams, PlantState, rk4_step
+
+from helpers import spin_until
+
+pytestmark = [pytest.mark.ros, pytest.mark.timeout(60)]
+
+needs_apdsmc = pytest.mark.skipif(
+    "apdsmc" not in LAWS,
+    reason="the 'apdsmc' law is not registered in crane_control.laws.LAWS yet",
+)
+DT = 1e-3  # [s] sample period of the lock-step runs
+MS = 1_000_000  # [ns]
+PLANT = CraneParams()
+REPLY_TIMEOUT = 10.0  # [s] generous: a loaded 2-core VM pauses now and then
+START_TIMEOUT = 20.0  # [s] a node process starting on a loaded machine
+
+
+# --- probe laws (in-process only): they make the loop's decisions visible -----------------
+
+
+class ClockLaw(ControlLaw):
+    """F = rate * (time integrated since the last reset): the force shows the sum of dts."""
+
+    name = "clock"
+    GAINS = (GainSpec("rate", 1000.0, "N/s", "force per integrated second", 0.0, 1e9),)
+    labels = ("dt_s", "elapsed_s")
+
+    def __init__(self, gains=None, plant=None) -> None:
+        self._dt = self._elapsed = 0.0
+        super().__init__(gains, plant)
+
+    def reset(self, state, target):
+        self.target = target
+        self._elapsed = 0.0
+
+    def update(self, state, dt):
+        self._dt = dt
+        self._elapsed += dt
+        return self.gains["rate"] * self._elapsed
+
+    def record(self):
+        return (self._dt, self._elapsed)
+
+
+class NaNLaw(ClockLaw):
+    """Like ClockLaw, but returns NaN while the trolley is beyond ``x_nan``."""
+
+    name = "nanlaw"
+    GAINS = (*ClockLaw.GAINS, GainSpec("x_nan", 1.0, "m", "NaN beyond this x", -10.0, 10.0))
+
+    def update(self, state, dt):
+        f = super().update(state, dt)
+        return math.nan if state.x > self.gains["x_nan"] else f
+
+
+TEST_LAWS = {**LAWS, "clock": ClockLaw, "nanlaw": NaNLaw}
+
+
+# --- the harness ---------------------------------------------------------------------------
+
+
+def joint_state(stamp_ns, s: PlantState, effort=0.0, names=JOINT_NAMES, pos=None, vel=None):
+    m = JointState()
+    nanoseconds_to_stamp(stamp_ns, m.header.stamp)
+    m.name = list(names)
+    m.position = list(pos) if pos is not None else [s.x, s.theta]
+    m.velocity = list(vel) if vel is not None else [s.x_dot, s.theta_dot]
+    m.effort = [float(effort), 0.0] if len(names) == 2 else []
+    return m
+
+
+class Harness:
+    """The node under test and a test node on one executor in one private context."""
+
+    def __init__(self, ctx, overrides=None, laws=None, default_law="apdsmc"):
+        params = [Parameter(k, value=v) for k, v in (overrides or {}).items()]
+        self.node = ControllerNode(
+            default_law=default_law, laws=laws, context=ctx, parameter_overrides=params
+        )
+        self.t = Node("controller_test", context=ctx)
+        self.pub = self.t.create_publisher(JointState, JOINT_STATES, CONTROL_QOS)
+        self.forces: list[float] = []
+        self.records: list[Float64MultiArray] = []
+        self.diags: list[DiagnosticStatus] = []
+        self.logs: list[Log] = []
+        self.t.create_subscription(
+            Float64, FORCE_COMMAND, lambda m: self.forces.append(m.data), CONTROL_QOS
+        )
+        self.t.create_subscription(
+            Float64MultiArray, CONTROLLER_STATE, self.records.append, CONTROL_QOS
+        )
+        self.t.create_subscription(DiagnosticArray, DIAGNOSTICS, self._on_diag, DIAGNOSTICS_QOS)
+        rosout_qos = QoSProfile(
+            depth=1000,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        )
+        self.t.create_subscription(Log, "/rosout", self._on_log, rosout_qos)
+        self.client = AsyncParameterClient(self.t, NODE_NAME)
+        self.ex = make_executor("events", context=ctx)
+        self.ex.add_node(self.node)
+        self.ex.add_node(self.t)
+        assert self.spin_until(
+            lambda: self.pub.get_subscription_count() > 0
+            and self.node._force_pub.get_subscription_count() > 0
+            and self.node._state_pub.get_subscription_count() > 0,
+            START_TIMEOUT,
+        ), "the test node and the controller did not discover each other"
+
+    def _on_diag(self, msg):
+        self.diags.extend(s for s in msg.status if s.name.startswith(NODE_NAME))
+
+    def _on_log(self, msg):
+        if msg.name == NODE_NAME:
+            self.logs.append(msg)
+
+    def close(self):
+        self.ex.shutdown()
+        self.t.destroy_node()
+        self.node.destroy_node()
+
+    # spinning
+    def spin_until(self, pred, timeout=REPLY_TIMEOUT) -> bool:
+        return spin_until(self.ex, pred, timeout, step=0.005)
+
+    def spin_for(self, seconds):
+        self.spin_until(lambda: False, seconds)
+
+    # samples
+    def send(self, msg: JointState) -> None:
+        self.pub.publish(msg)
+
+    def exchange(self, stamp_ns, s: PlantState, effort=0.0, record=True, **kw) -> float:
+        """Publish one sample and wait for its force (and its record when ``record``)."""
+        nf, nr = len(self.forces), len(self.records)
+        self.send(joint_state(stamp_ns, s, effort, **kw))
+        assert self.spin_until(
+            lambda: len(self.forces) > nf and (not record or len(self.records) > nr)
+        ), f"no force_command for the sample stamped {stamp_ns} ns"
+        assert len(self.forces) == nf + 1, "more than one force for one sample"
+        return self.forces[-1]
+
+    def no_command(self, *msgs: JointState, probe: tuple[int, PlantState]) -> float:
+        """Publish ``msgs``, then a valid ``probe`` sample; the probe's force must be the
+        only one that arrives (same publisher, reliable, in order: a force for any of
+        ``msgs`` would arrive first). Returns the probe's force."""
+        nf = len(self.forces)
+        for m in msgs:
+            self.send(m)
+        self.send(joint_state(probe[0], probe[1]))
+        assert self.spin_until(lambda: len(self.forces) > nf)
+        self.spin_for(0.1)  # anything extra would show now
+        assert len(self.forces) == nf + 1, f"forces for dropped samples: {self.forces[nf:]}"
+        return self.forces[-1]
+
+    def closed_loop(self, s: PlantState, k0: int, k1: int, before=None, plant=PLANT):
+        """Lock-step samples k0..k1-1 against the model; returns (state, forces)."""
+        forces = []
+        f = 0.0
+        for k in range(k0, k1):
+            if before is not None:
+                before(k)
+            f = self.exchange(lockstep_stamp_ns(k, DT), s, effort=f)
+            forces.append(f)
+            s = rk4_step(s, f, DT, plant)
+        return s, forces
+
+    # parameters, through the service `ros2 param set` uses
+    def _call(self, fut):
+        assert self.spin_until(fut.done), "the parameter service did not answer"
+        return fut.result()
+
+    def set(self, *params: Parameter):
+        """set_parameters (one result per parameter, each applied or refused alone)."""
+        assert self.client.wait_for_services(timeout_sec=START_TIMEOUT)
+        return list(self._call(self.client.set_parameters(list(params))).results)
+
+    def set_atomically(self, *params: Parameter):
+        assert self.client.wait_for_services(timeout_sec=START_TIMEOUT)
+        return self._call(self.client.set_parameters_atomically(list(params))).result
+
+    def get(self, *names: str):
+        assert self.client.wait_for_services(timeout_sec=START_TIMEOUT)
+        res = self._call(self.client.get_parameters(list(names)))
+        vals = [parameter_value_to_python(v) for v in res.values]
+        vals = [tuple(v) if isinstance(v, list) else v for v in vals]
+        return vals[0] if len(vals) == 1 else vals
+
+    # diagnostics and log
+    def wait_diag(self, pred, what: str, timeout=REPLY_TIMEOUT, since: int = 0):
+        found = []
+
+        def check():
+            for d in self.diags[since:]:
+                if pred(d, kv(d)):
+                    found.append(d)
+                    return True
+            return False
+
+        last = self.diags[-1:] and describe(self.diags[-1])
+        assert self.spin_until(check, timeout), f"no /diagnostics with {what}; last: {last}"
+        return found[0], kv(found[0])
+
+    def log_lines(self, words: str, level: int | None = None) -> list[str]:
+        return [
+            m.msg
+            for m in self.logs
+            if words in m.msg and (level is None or m.level == level)
+        ]
+
+
+def kv(status: DiagnosticStatus) -> dict[str, str]:
+    return {v.key: v.value for v in status.values}
+
+
+def describe(status: DiagnosticStatus) -> str:
+    return f"level={status.level!r} message={status.message!r} {kv(status)}"
+
+
+def double(name, v):
+    return Parameter(name, Parameter.Type.DOUBLE, v)
+
+
+@pytest.fixture
+def make_harness(ros_context):
+    made: list[Harness] = []
+
+    def _make(**kw) -> Harness:
+        h = Harness(ros_context, **kw)
+        made.append(h)
+        return h
+
+    yield _make
+    for h in made:
+        h.close()
+
+
+def reference(law_name, n, target=0.6, before_step=None, start=REST, laws=TEST_LAWS):
+    """The pure-model run the lock-step node run must reproduce."""
+    return simulate(
+        laws[law_name](),
+        plant=PLANT,
+        duration=(n - 1) * DT,
+        dt=DT,
+        start=start,
+        target=target,
+        before_step=before_step,
+    )
+
+
+def assert_same(node_forces, ref_forces, what):
+    assert len(node_forces) == len(ref_forces)
+    worst = max(abs(a - b) for a, b in zip(node_forces, ref_forces, strict=True))
+    assert worst < 1e-12, f"{what}: node and pure loop differ by up to {worst:g} N"
+
+
+# --- one force per sample, the record ------------------------------------------------------
+
+
+@needs_apdsmc
+def test_lockstep_through_the_node_is_the_pure_model_run_with_one_record_per_force(
+    make_harness,
+):
+    h = make_harness()
+    assert h.get("law") == "apdsmc"
+    n = 3000
+    s, forces = h.closed_loop(REST, 0, n)
+    ref = reference("apdsmc", n)
+    assert_same(forces, list(ref.force), "3 s of APD-SMC from rest")
+    assert s.x > 0.3  # it really moved towards p_d = 0.6 m
+    assert len(h.records) == n
+    labels = controller_state_labels(h.records[0])
+    assert labels == CONTROLLER_STATE_HEADER + LAWS["apdsmc"].labels
+    last = controller_state_to_dict(h.records[-1])
+    assert [controller_state_to_dict(r)["seq"] for r in h.records] == list(range(n))
+    assert last["stamp_s"] == pytest.approx(lockstep_stamp_ns(n - 1, DT) * 1e-9, abs=1e-9)
+    assert last["law_id"] == LAW_IDS["apdsmc"] and last["target_m"] == 0.6
+    assert last["force_n"] == forces[-1] and last["saturated"] == 0.0
+    for lab in LAWS["apdsmc"].labels:
+        assert last[lab] == pytest.approx(ref.record[lab][-1], abs=1e-12)
+
+
+def test_no_state_yet_means_no_force(make_harness):
+    h = make_harness(default_law="pd")
+    _, v = h.wait_diag(lambda d, v: v["samples"] == "0", "the node alive and waiting")
+    assert "waiting" in h.diags[-1].message and h.diags[-1].level == DiagnosticStatus.WARN
+    assert h.forces == [] and h.records == []
+    # an invalid first sample is counted but commands nothing either: no valid state yet
+    bad = joint_state(lockstep_stamp_ns(0, DT), REST, pos=[math.nan, 0.0])
+    f = h.no_command(bad, probe=(lockstep_stamp_ns(1, DT), REST))
+    assert f == LAWS["pd"]().update(REST, 0.0) == pytest.approx(40.0 * 0.6)
+    assert h.node.invalid_samples == 1 and h.node.loop.counters.steps == 1
+
+
+# --- parameters through the parameter service ------------------------------------------------
+
+
+@needs_apdsmc
+@pytest.mark.parametrize("bad", [-5.0, 0.0])
+def test_a_negative_or_zero_apdsmc_k_p_is_rejected_with_a_reason_and_the_old_gain_kept(
+    make_harness, bad
+):
+    h = make_harness()
+    s, forces = h.closed_loop(REST, 0, 200)
+    (res,) = h.set(double("apdsmc.k_p", bad))
+    assert not res.successful and "k_p" in res.reason, res.reason
+    assert h.get("apdsmc.k_p") == 50.0
+    _, more = h.closed_loop(s, 200, 201)
+    assert_same(forces + more, list(reference("apdsmc", 201).force), "force unchanged")
+
+
+@needs_apdsmc
+def test_a_valid_gain_changes_the_next_force(make_harness):
+    h = make_harness()
+    s, forces = h.closed_loop(REST, 0, 200)
+    (res,) = h.set(double("apdsmc.k_p", 40.0))
+    assert res.successful, res.reason
+    assert h.get("apdsmc.k_p") == 40.0
+    _, more = h.closed_loop(s, 200, 201)
+
+    def change(k, loop):
+        if k == 200:
+            loop.law.set_gains({"k_p": 40.0})
+
+    assert_same(forces + more, list(reference("apdsmc", 201, before_step=change).force), "k_p")
+    unchanged = reference("apdsmc", 201).force[-1]
+    assert abs(more[0] - unchanged) > 1e-3  # the change is visible in the very next force
+
+
+@needs_apdsmc
+def test_a_vector_gain_is_a_double_array_checked_element_by_element(make_harness):
+    h = make_harness()
+    assert h.get("apdsmc.sigma") == (20.0, 20.0, 20.0)
+    for bad in ([20.0, 20.0], [20.0, -1.0, 20.0], [20.0, math.nan, 20.0]):
+        (res,) = h.set(Parameter("apdsmc.sigma", Parameter.Type.DOUBLE_ARRAY, bad))
+        assert not res.successful and "sigma" in res.reason, (bad, res.reason)
+    (res,) = h.set(Parameter("apdsmc.sigma", Parameter.Type.DOUBLE_ARRAY, [10.0, 20.0, 30.0]))
+    assert res.successful, res.reason
+    assert h.get("apdsmc.sigma") == (10.0, 20.0, 30.0)
+    assert h.node._law.gains["sigma"] == (10.0, 20.0, 30.0)
+
+
+@needs_apdsmc
+def test_a_new_target_position_moves_the_trolley_there(make_harness):
+    h = make_harness(overrides={"target_position": 0.0})
+    s, forces = h.closed_loop(REST, 0, 300)
+    assert s == REST and forces == [0.0] * 300  # at rest on its target
+    (res,) = h.set(double("target_position", 0.4))
+    assert res.successful, res.reason
+    n = 10_300
+    s, more = h.closed_loop(s, 300, n)
+
+    def change(k, loop):
+        if k == 300:
+            loop.set_target(0.4)
+
+    ref = reference("apdsmc", n, target=0.0, before_step=change)
+    assert_same(forces + more, list(ref.force), "move to 0.4 m")
+    assert abs(s.x - 0.4) < 0.02  # DESIGN.md: APD-SMC stops within its friction band
+    assert abs(s.x_dot) < 0.01 and abs(s.theta) < math.radians(0.5)
+    assert controller_state_to_dict(h.records[-1])["target_m"] == 0.4
+
+
+def test_an_unknown_law_is_rejected_with_the_valid_names(make_harness):
+    h = make_harness(default_law="pd")
+    (res,) = h.set(Parameter("law", Parameter.Type.STRING, "magic"))
+    assert not res.successful
+    assert "magic" in res.reason and all(name in res.reason for name in LAWS), res.reason
+    assert h.get("law") == "pd"
+
+
+@needs_apdsmc
+def test_an_atomic_set_with_one_bad_value_applies_none(make_harness):
+    h = make_harness()
+    s, forces = h.closed_loop(REST, 0, 200)
+    bad = h.set_atomically(
+        double("target_position", 0.3), double("apdsmc.k_d", 8.0), double("apdsmc.k_s", -1.0)
+    )
+    assert not bad.successful and "k_s" in bad.reason, bad.reason
+    assert h.get("target_position", "apdsmc.k_d", "apdsmc.k_s") == [0.6, 6.0, 10.0]
+    s, more = h.closed_loop(s, 200, 201)
+    assert_same(forces + more, list(reference("apdsmc", 201).force), "nothing applied")
+    # the same set without the bad value applies all of it, at once
+    good = h.set_atomically(double("target_position", 0.3), double("apdsmc.k_d", 8.0))
+    assert good.successful, good.reason
+    _, last = h.closed_loop(s, 201, 202)
+
+    def change(k, loop):
+        if k == 201:
+            loop.law.set_gains({"k_d": 8.0})
+            loop.set_target(0.3)
+
+    ref = reference("apdsmc", 202, before_step=change)
+    assert_same(forces + more + last, list(ref.force), "both applied")
+
+
+@needs_apdsmc
+@pytest.mark.parametrize(
+    "param, words",
+    [
+        (Parameter("max_force", Parameter.Type.INTEGER, 50), "type"),
+        (Parameter("apdsmc.k_p", Parameter.Type.INTEGER, 40), "type"),
+        (double("apdsmc.k_p", math.nan), "k_p"),
+        (double("apdsmc.k_d", math.inf), "k_d"),
+        (double("apdsmc.gamma", -1.0), "gamma"),
+        (double("plant.cable_length", 0.0), "cable_length must be > 0 m"),
+        (double("plant.trolley_mass", -7.0), "trolley_mass"),
+        (double("max_force", 0.0), "max_force must be > 0"),
+        (double("stale_timeout", 0.0), "stale_timeout must be > 0"),
+        (double("target_position", math.nan), "target_position"),
+        (Parameter("apdsmc.use_sign", Parameter.Type.DOUBLE, 0.5), "use_sign"),
+    ],
+    ids=lambda p: p.name if isinstance(p, Parameter) else None,
+)
+def test_a_bad_value_is_rejected_with_a_reason_the_old_value_kept_and_the_force_unchanged(
+    make_harness, param, words
+):
+    h = make_harness()
+    s, forces = h.closed_loop(REST, 0, 100)
+    old = h.get(param.name)
+    (res,) = h.set(param)
+    assert not res.successful and words in res.reason, res.reason
+    assert h.get(param.name) == old
+    _, more = h.closed_loop(s, 100, 101)
+    assert_same(forces + more, list(reference("apdsmc", 101).force), "force unchanged")
+
+
+@needs_apdsmc
+def test_the_nominal_plant_reaches_a_model_based_law_on_the_next_step(make_harness):
+    # ECC compensates lambda (m_x + m_p) theta_dot and f_rx with the *nominal* plant.
+    h = make_harness(overrides={"law": "ecc"})
+    s, forces = h.closed_loop(REST, 0, 300)
+    (res,) = h.set(double("plant.trolley_mass", 9.0))
+    assert res.successful, res.reason
+    _, more = h.closed_loop(s, 300, 301)
+
+    def change(k, loop):
+        if k == 300:
+            loop.law.set_plant(PLANT.with_(trolley_mass=9.0))
+
+    assert_same(forces + more, list(reference("ecc", 301, before_step=change).force), "m_x")
+    assert abs(more[0] - reference("ecc", 301).force[-1]) > 1e-6
+
+
+# --- law switch, saturation, reset ------------------------------------------------------------
+
+
+@needs_apdsmc
+@pytest.mark.parametrize("to", sorted(set(LAWS) - {"apdsmc"}))
+def test_a_law_switch_mid_swing_starts_from_the_current_state_within_max_force(
+    make_harness, to
+):
+    h = make_harness(overrides={"max_force": 40.0})
+    s, forces = h.closed_loop(REST, 0, 1500)
+    assert abs(s.theta) > math.radians(0.5)  # mid-swing
+    (res,) = h.set(Parameter("law", Parameter.Type.STRING, to))
+    assert res.successful, res.reason
+    s, more = h.closed_loop(s, 1500, 3000)
+
+    def switch(k, loop):
+        if k == 1500:
+            new = LAWS[to]()
+            new.set_plant(PLANT)
+            loop.switch_law(new)
+
+    ref = simulate(
+        LAWS["apdsmc"](), plant=PLANT, duration=2.999, dt=DT, max_force=40.0, before_step=switch
+    )
+    assert_same(forces + more, list(ref.force), f"apdsmc -> {to}")
+    assert max(abs(f) for f in forces + more) <= 40.0
+    ids = [controller_state_to_dict(r)["law_id"] for r in h.records]
+    assert set(ids[:1500]) == {LAW_IDS["apdsmc"]} and set(ids[1500:]) == {LAW_IDS[to]}
+    assert controller_state_labels(h.records[-1]) == CONTROLLER_STATE_HEADER + LAWS[to].labels
+
+
+def test_saturation_is_clamped_counted_and_reported_once_per_episode(make_harness):
+    h = make_harness(laws=TEST_LAWS, default_law="clock", overrides={"clock.rate": 1e6})
+    stamps = [lockstep_stamp_ns(k, DT) for k in range(40)]
+    forces = [h.exchange(t, REST) for t in stamps]
+    # rate 1e6 N/s: 1 kN after 1 ms, so every step after the first saturates
+    assert forces[0] == 0.0 and forces[1:] == [100.0] * 39
+    rec = controller_state_to_dict(h.records[-1])
+    assert rec["saturated"] == 1.0 and rec["force_raw_n"] == pytest.approx(39e3)
+    _, v = h.wait_diag(lambda d, v: v["saturation_episodes"] == "1", "one saturation episode")
+    assert v["saturated_steps"] == "39"
+    assert h.spin_until(lambda: h.log_lines("saturated"))
+    assert len(h.log_lines("saturated")) == 1
+    (res,) = h.set(double("max_force", 25.0))
+    assert res.successful, res.reason
+    assert h.exchange(lockstep_stamp_ns(40, DT), REST) == 25.0
+
+
+def test_a_non_finite_law_output_publishes_zero_and_is_reported(make_harness):
+    h = make_harness(laws=TEST_LAWS, default_law="nanlaw", overrides={"nanlaw.x_nan": 0.5})
+    fine = PlantState(0.2, 0.0, 0.0, 0.0)
+    assert h.exchange(lockstep_stamp_ns(0, DT), fine) == 0.0
+    assert h.exchange(lockstep_stamp_ns(1, DT), fine) == pytest.approx(1.0)
+    beyond = PlantState(0.7, 0.0, 0.0, 0.0)
+    assert h.exchange(lockstep_stamp_ns(2, DT), beyond) == 0.0
+    assert h.exchange(lockstep_stamp_ns(3, DT), beyond) == 0.0
+    st, v = h.wait_diag(lambda d, v: v["nonfinite_forces"] == "2", "two non-finite outputs")
+    assert st.level == DiagnosticStatus.ERROR and v["nonfinite_episodes"] == "1"
+    assert all(math.isfinite(f) for f in h.forces)
+    # the law restarts from the next sample (dt = 0), then integrates again
+    assert h.exchange(lockstep_stamp_ns(4, DT), fine) == 0.0
+    assert h.exchange(lockstep_stamp_ns(5, DT), fine) == pytest.approx(1.0)
+
+
+@needs_apdsmc
+def test_the_reset_service_clears_integrators_and_estimates(make_harness):
+    h = make_harness()
+    s, forces = h.closed_loop(REST, 0, 1000)
+    before = controller_state_to_dict(h.records[-1])
+    assert before["P_hat_1_kg"] != 0.0  # the estimate has moved
+    cli = h.t.create_client(Trigger, f"/{NODE_NAME}/reset")
+    assert cli.wait_for_service(timeout_sec=START_TIMEOUT)
+    res = h._call(cli.call_async(Trigger.Request()))
+    assert res.success and "cleared" in res.message
+    _, more = h.closed_loop(s, 1000, 1001)
+    after = controller_state_to_dict(h.records[-1])
+    assert (after["P_hat_1_kg"], after["P_hat_2_n"], after["P_hat_3_ns2pm2"]) == (0.0, 0.0, 0.0)
+
+    def restart(k, loop):
+        if k == 1000:
+            loop.restart()
+
+    assert_same(forces + more, list(reference("apdsmc", 1001, before_step=restart).force), "")
+
+
+# --- bad samples and stamps -------------------------------------------------------------------
+
+
+@needs_apdsmc
+def test_nan_or_inf_in_a_sample_publishes_zero_never_nan_reports_once_and_recovers(
+    make_harness,
+):
+    h = make_harness()
+    s, forces = h.closed_loop(REST, 0, 300)
+    bad = [
+        dict(pos=[math.nan, s.theta]),
+        dict(vel=[s.x_dot, math.inf]),
+        dict(pos=[s.x, -math.inf]),
+    ]
+    for i, kw in enumerate(bad):
+        f = h.exchange(lockstep_stamp_ns(300 + i, DT), s, record=False, **kw)
+        assert f == 0.0
+    assert all(math.isfinite(f) for f in h.forces)
+    st, v = h.wait_diag(lambda d, v: v["invalid_samples"] == "3", "three invalid samples")
+    assert st.level == DiagnosticStatus.WARN and "non-finite" in st.message
+    assert v["invalid_episodes"] == "1"
+    assert h.spin_until(lambda: h.log_lines("invalid joint_states"))
+    assert len(h.log_lines("invalid joint_states")) == 1  # once per episode, not per sample
+    # recovery: valid samples control again; the 3 ms without a valid state are
+    # integrated with their true dt, as the pure loop fed only the valid samples does
+    s2 = rk4_step(rk4_step(rk4_step(s, 0.0, DT, PLANT), 0.0, DT, PLANT), 0.0, DT, PLANT)
+    f = h.exchange(lockstep_stamp_ns(303, DT), s2)
+    loop = ControlLoop(LAWS["apdsmc"]())
+    ref, x = [], REST
+    for k in range(300):
+        ref.append(loop.step(x, lockstep_stamp_ns(k, DT)).force)
+        x = rk4_step(x, ref[-1], DT, PLANT)
+    assert_same(forces, ref, "before the invalid samples")
+    assert f == pytest.approx(loop.step(s2, lockstep_stamp_ns(303, DT)).force, abs=1e-12)
+    assert len(h.records) == 301  # invalid samples have no record: they are not steps
+
+
+def test_missing_joint_or_mismatched_lengths_are_rejected_counted_and_named(make_harness):
+    h = make_harness(default_law="pd")
+    s = PlantState(0.1, 0.0, 0.0, 0.0)
+    f_ok = h.exchange(lockstep_stamp_ns(0, DT), s)
+    f = h.exchange(lockstep_stamp_ns(1, DT), s, names=["trolley"], pos=[0.1], vel=[0.0])
+    assert f == 0.0
+    assert "missing joint" in h.node.last_invalid_reason
+    assert "payload_swing" in h.node.last_invalid_reason  # names expected and received
+    f = h.exchange(lockstep_stamp_ns(2, DT), s, pos=[0.1], vel=[0.0, 0.0])
+    assert f == 0.0 and "array lengths" in h.node.last_invalid_reason
+    f = h.exchange(lockstep_stamp_ns(3, DT), s, names=["trolley", "boom"])
+    assert f == 0.0 and "boom" in h.node.last_invalid_reason
+    assert h.node.invalid_samples == 3 and h.node.invalid_episodes == 1
+    # reordered and extra joints are fine: same force as the canonical order
+    f_reordered = h.exchange(
+        lockstep_stamp_ns(4, DT),
+        s,
+        names=["payload_swing", "wheel", "trolley"],
+        pos=[0.0, 9.0, 0.1],
+        vel=[0.0, 9.0, 0.0],
+    )
+    assert f_ok == f_reordered == pytest.approx(-40.0 * (0.1 - 0.6))
+    _, v = h.wait_diag(lambda d, v: v["invalid_samples"] == "3", "three invalid samples")
+    assert "expected joints" in v["last_invalid_reason"]
+
+
+def test_zero_duplicate_and_out_of_order_stamps_produce_no_command(make_harness):
+    h = make_harness(laws=TEST_LAWS, default_law="clock")
+    for k in range(5):
+        h.exchange(lockstep_stamp_ns(k, DT), REST)
+    f = h.no_command(
+        joint_state(0, REST),  # an unset header
+        joint_state(lockstep_stamp_ns(4, DT), REST),  # duplicate
+        joint_state(lockstep_stamp_ns(2, DT), REST),  # out of order
+        joint_state(lockstep_stamp_ns(4, DT) - 1, REST),  # 1 ns older
+        probe=(lockstep_stamp_ns(5, DT), REST),
+    )
+    assert f == pytest.approx(5.0)  # 1 kN/s * 5 ms: no dt <= 0 ever reached the law
+    c = h.node.loop.counters
+    assert (c.zero_stamps, c.duplicate_stamps, c.old_stamps) == (1, 1, 2)
+    _, v = h.wait_diag(lambda d, v: v["dropped_old_stamps"] == "2", "the dropped stamps")
+    assert v["dropped_zero_stamps"] == "1" and v["dropped_duplicate_stamps"] == "1"
+
+
+def test_a_5_ms_gap_then_a_burst_integrates_the_true_dt_one_command_per_fresh_sample(
+    make_harness,
+):
+    h = make_harness(laws=TEST_LAWS, default_law="clock")
+    for k in range(10):
+        h.exchange(lockstep_stamp_ns(k, DT), REST)
+    nf, nr = len(h.forces), len(h.records)
+    burst = [14, 15, 16, 17, 18]  # samples 10..13 never come: a 5 ms gap, then a burst
+    for k in burst:
+        h.send(joint_state(lockstep_stamp_ns(k, DT), REST))
+    assert h.spin_until(lambda: len(h.records) >= nr + len(burst))
+    h.spin_for(0.1)
+    assert len(h.forces) == nf + len(burst)
+    assert h.forces[nf:] == pytest.approx([14.0, 15.0, 16.0, 17.0, 18.0], abs=1e-9)
+    dts = [controller_state_to_dict(r)["dt_s"] for r in h.records[nr:]]
+    assert dts == pytest.approx([5e-3, 1e-3, 1e-3, 1e-3, 1e-3], abs=1e-12)
+    assert h.node.loop.counters.gaps == 0
+
+
+def test_stale_input_is_reported_and_the_gap_is_not_integrated_on_resume(make_harness):
+    h = make_harness(laws=TEST_LAWS, default_law="clock")
+    for k in range(10):
+        h.exchange(lockstep_stamp_ns(k, DT), REST)
+    assert h.forces[-1] == pytest.approx(9.0)
+    st, v = h.wait_diag(lambda d, v: v["stale_input"] == "True", "stale input")
+    assert st.level == DiagnosticStatus.WARN and "stale input" in st.message
+    assert v["stale_episodes"] == "1"
+    assert len(h.log_lines("stale input")) <= 1
+    assert h.spin_until(lambda: h.log_lines("stale input"))
+    # the plant resumes 500 ms later: no wind-up from the gap
+    f = h.exchange(lockstep_stamp_ns(510, DT), REST)
+    assert f == pytest.approx(9.0)
+    assert h.exchange(lockstep_stamp_ns(511, DT), REST) == pytest.approx(10.0)
+    assert h.node.loop.counters.gaps == 1
+    n = len(h.diags)
+    _, v = h.wait_diag(lambda d, v: v["stale_input"] == "False", "input fresh again", since=n)
+    assert v["gaps_not_integrated"] == "1"
+
+
+def test_diagnostics_report_rate_counts_and_state_at_about_1_hz(make_harness):
+    h = make_harness(default_law="pd")
+    for k in range(50):
+        h.exchange(lockstep_stamp_ns(k, DT), REST)
+    st, v = h.wait_diag(lambda d, v: v["commands"] == "50", "50 commands")
+    for key in (
+        "law",
+        "target_position_m",
+        "max_force_n",
+        "control_rate_hz",
+        "samples",
+        "invalid_samples",
+        "dropped_old_stamps",
+        "stale_input",
+        "saturation_episodes",
+        "nonfinite_forces",
+    ):
+        assert key in v, key
+    assert v["law"] == "pd" and v["samples"] == "50" and float(v["control_rate_hz"]) >= 0.0
+    assert st.hardware_id == "crane"
+
+
+def test_a_bad_start_value_is_a_clear_error(ros_context):
+    from crane_msgs_py.runtime import StartupError
+
+    with pytest.raises(StartupError, match="cable_length must be > 0"):
+        ControllerNode(
+            default_law="pd",
+            context=ros_context,
+            parameter_overrides=[double("plant.cable_length", 0.0)],
+        )
+    with pytest.raises(StartupError, match="unknown law 'magic'"):
+        ControllerNode(default_law="magic", context=ros_context)
+
+
+# --- the installed executable ------------------------------------------------------------------
+
+
+class Remote:
+    """The test's side of a controller running as a process."""
+
+    def __init__(self, ctx):
+        self.node = Node("controller_process_test", context=ctx)
+        self.forces: list[float] = []
+        self.pub = self.node.create_publisher(JointState, JOINT_STATES, CONTROL_QOS)
+        self.node.create_subscription(
+            Float64, FORCE_COMMAND, lambda m: self.forces.append(m.data), CONTROL_QOS
+        )
+        self.ex = make_executor("events", context=ctx)
+        self.ex.add_node(self.node)
+
+    def spin_until(self, pred, timeout):
+        return spin_until(self.ex, pred, timeout, step=0.005)
+
+    def connect(self, proc):
+        ok = self.spin_until(
+            lambda: self.pub.get_subscription_count() > 0
+            and self.node.count_publishers(FORCE_COMMAND) > 0
+            or not proc.alive(),
+            START_TIMEOUT,
+        )
+        assert ok and proc.alive(), f"controller did not come up:\n{proc.output()}"
+
+    def law(self):
+        client = AsyncParameterClient(self.node, NODE_NAME)
+        assert client.wait_for_services(timeout_sec=START_TIMEOUT)
+        fut = client.get_parameters(["law"])
+        assert self.spin_until(fut.done, REPLY_TIMEOUT)
+        return parameter_value_to_python(fut.result().values[0])
+
+    def close(self):
+        self.ex.shutdown()
+        self.node.destroy_node()
+
+
+@needs_apdsmc
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_the_apdsmc_executable_stops_on_a_signal_within_1_s_exit_0_last_force_zero(
+    start_node, ros_context, sig
+):
+    proc = start_node("crane_control", "apdsmc")
+    r = Remote(ros_context)
+    try:
+        r.connect(proc)
+        assert r.law() == "apdsmc"  # the apdsmc executable's default law
+        s = REST
+        for k in range(300):
+            n = len(r.forces)
+            r.pub.publish(joint_state(lockstep_stamp_ns(k, DT), s))
+            assert r.spin_until(lambda n=n: len(r.forces) > n, REPLY_TIMEOUT), proc.output()
+            s = rk4_step(s, r.forces[-1], DT, PLANT)
+        assert abs(r.forces[-1]) > 1.0  # it is pushing towards p_d
+        n = len(r.forces)
+        t0 = time.monotonic()
+        proc.signal(sig)
+        assert r.spin_until(lambda: not proc.alive(), 5.0), "still running 5 s after the signal"
+        elapsed = time.monotonic() - t0
+        r.spin_until(lambda: False, 0.3)  # anything in flight arrives
+        assert proc.wait(1.0) == 0, proc.output()
+        assert elapsed < 1.0, f"took {elapsed:.2f} s to stop"
+        assert len(r.forces) == n + 1 and r.forces[-1] == 0.0, r.forces[n - 2 :]
+    finally:
+        r.close()
+
+
+def test_the_controller_executable_takes_its_law_from_the_parameter(start_node, ros_context):
+    proc = start_node("crane_control", "controller", "-p", "law:=pd")
+    r = Remote(ros_context)
+    try:
+        r.connect(proc)
+        assert r.law() == "pd"
+        r.pub.publish(joint_state(lockstep_stamp_ns(0, DT), REST))
+        assert r.spin_until(lambda: r.forces, REPLY_TIMEOUT)
+        assert r.forces[0] == pytest.approx(40.0 * 0.6)  # pd's k_p (x - p_d)
+    finally:
+        r.close()
+
+
+def test_a_bad_start_parameter_exits_2_with_the_reason(start_node):
+    proc = start_node("crane_control", "controller", "-p", "plant.cable_length:=0.0")
+    assert proc.wait(START_TIMEOUT) == 2
+    assert "cable_length must be > 0 m" in proc.output()

@@ -1,0 +1,546 @@
+"""End to end: ``fake_testbed`` <-> ``driver`` (over UDP and over a pty) <-> a force publisher
+in this test, and with ``apdsmc`` as the controller.
+
+Real processes on a private ROS_DOMAIN_ID with localhost discovery (conftest.py); UDP on
+127.0.0.1 only. Timing is asserted with tolerant bounds (these machines pause up to
+~150 ms): the driver's watchdogs are set to 0.5 s here and the board's own to 2 s, so a
+pause trips nothing by accident. The precise figures with the default 20 ms watchdog
+come from ``scripts/measure_driver_failsafe``.
+"""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import itertools
+import json
+import math
+import socket
+import threading
+import time
+from collections import deque
+from pathlib import Path
+
+import pytest
+
+from helpers import NodeProcess, executable
+
+pytestmark = [pytest.mark.ros, pytest.mark.timeout(90)]
+
+COUNTS_PER_RADIAN = 16384 / (2 * math.pi)
+TEST_TIMEOUTS = ("-p", "command_timeout:=0.5", "-p", "device_timeout:=0.5")
+BOARD_TIMEOUTS = ("--link-timeout", "2.0", "--command-hold", "2.0")
+
+
+# --- the emulated board -----------------------------------------------------------------
+
+
+class Testbed:
+    """``fake_testbed`` as a child process, with its control channel and its record."""
+
+    __test__ = False
+
+    def __init__(self, tmp: Path, args: tuple[str, ...], pty: bool = False) -> None:
+        self.info_file = tmp / "testbed-info.json"
+        self.record = tmp / "testbed-record.csv"
+        self.pty_link = tmp / "ttyCRANE"
+        argv = [
+            str(executable("crane_sim", "fake_testbed")),
+            "--info-file",
+            str(self.info_file),
+            "--record",
+            str(self.record),
+            *BOARD_TIMEOUTS,
+            *args,
+        ]
+        if pty:
+            argv += ["--pty-link", str(self.pty_link)]
+        self.proc = NodeProcess(argv, tmp / "fake_testbed.log")
+        deadline = time.monotonic() + 15.0
+        while not self.info_file.exists():
+            if not self.proc.alive() or time.monotonic() > deadline:
+                pytest.fail(f"fake_testbed did not start:\n{self.proc.output()}")
+            time.sleep(0.02)
+        self.info = json.loads(self.info_file.read_text())
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.5)
+
+    def control(self, text: str) -> dict:
+        for _ in range(10):  # the board may be stalled for a moment; UDP may be lost
+            self.sock.sendto(text.encode(), ("127.0.0.1", self.info["control_port"]))
+            try:
+                reply = json.loads(self.sock.recv(65536))
+            except TimeoutError:
+                continue
+            assert reply["ok"], reply
+            return reply
+        pytest.fail(f"fake_testbed does not answer {text!r}:\n{self.proc.output()}")
+
+    def status(self) -> dict:
+        return self.control("status")
+
+    def rows(self) -> list[dict[str, float]]:
+        with open(self.record) as f:
+            return [
+                {k: float(v) for k, v in r.items()}
+                for r in csv.DictReader(f)
+                if None not in r.values()
+            ]
+
+    def stop(self) -> None:
+        self.sock.close()
+        self.proc.stop()
+
+
+# --- the test's own node: a force publisher, a joint_states and /diagnostics listener -------
+
+
+class Harness:
+    """An rclpy node spun in a background thread, so the force publisher never stalls
+    while the test talks to the board or waits."""
+
+    def __init__(self, context) -> None:
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.experimental import EventsExecutor
+        from rclpy.parameter_client import AsyncParameterClient
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64
+        from std_srvs.srv import Trigger
+
+        from crane_msgs_py.qos import CONTROL_QOS, DIAGNOSTICS_QOS
+        from crane_msgs_py.topics import DIAGNOSTICS, FORCE_COMMAND, JOINT_STATES
+
+        self._Float64, self._Trigger = Float64, Trigger
+        self.node = rclpy.create_node("driver_test_harness", context=context)
+        self.samples: deque = deque(maxlen=20000)
+        self.n_samples = 0
+        self.diag: dict[str, str] = {}
+        self.diag_level = -1
+        self.n_diag = 0
+        self.force: float | None = None  # published every 5 ms while not None
+        self._pub = self.node.create_publisher(Float64, FORCE_COMMAND, CONTROL_QOS)
+        self.node.create_subscription(JointState, JOINT_STATES, self._on_js, CONTROL_QOS)
+        self.node.create_subscription(DiagnosticArray, DIAGNOSTICS, self._on_diag, DIAGNOSTICS_QOS)
+        self.node.create_timer(0.005, self._tick)
+        self.clients = {
+            n: self.node.create_client(Trigger, f"/crane_driver/{n}")
+            for n in ("arm", "disarm", "reset", "emergency_stop")
+        }
+        self.params = AsyncParameterClient(self.node, "crane_driver")
+        self.executor = EventsExecutor(context=context)
+        self.executor.add_node(self.node)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while not self._stop.is_set():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def _tick(self) -> None:
+        if self.force is not None:
+            self.publish(self.force)
+
+    def publish(self, value: float) -> None:
+        self._pub.publish(self._Float64(data=value))
+
+    def _on_js(self, msg) -> None:
+        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        self.samples.append((t, *msg.position, *msg.velocity, msg.effort[0], list(msg.name)))
+        self.n_samples += 1
+
+    def _on_diag(self, msg) -> None:
+        for st in msg.status:
+            if st.name.startswith("crane_driver"):
+                self.diag = {kv.key: kv.value for kv in st.values}
+                self.diag_level = st.level
+                self.n_diag += 1
+
+    def call(self, name: str, timeout: float = 10.0) -> tuple[bool, str]:
+        client = self.clients[name]
+        if not client.wait_for_service(timeout_sec=timeout):
+            pytest.fail(f"service /crane_driver/{name} not available")
+        fut = client.call_async(self._Trigger.Request())
+        if not wait_for(fut.done, timeout):
+            pytest.fail(f"/crane_driver/{name} did not answer")
+        r = fut.result()
+        return r.success, r.message
+
+    def set_param(self, name: str, value) -> tuple[bool, str]:
+        from rclpy.parameter import Parameter
+
+        assert self.params.wait_for_services(timeout_sec=10.0)
+        fut = self.params.set_parameters([Parameter(name, value=value)])
+        assert wait_for(fut.done, 10.0)
+        r = fut.result().results[0]
+        return r.successful, r.reason
+
+    def fresh_diag(self, timeout: float = 5.0) -> dict[str, str]:
+        """The next /diagnostics record (they come at ~1 Hz)."""
+        n = self.n_diag
+        assert wait_for(lambda: self.n_diag > n, timeout), "no /diagnostics from the driver"
+        return self.diag
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+def wait_for(predicate, timeout: float, step: float = 0.01) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(step)
+    return bool(predicate())
+
+
+class Rig:
+    __test__ = False
+
+    def __init__(self, testbed: Testbed, driver: NodeProcess, harness: Harness) -> None:
+        self.tb, self.driver, self.h = testbed, driver, harness
+
+    def wait_samples(self, n: int = 200, timeout: float = 20.0) -> None:
+        start = self.h.n_samples
+        if not wait_for(lambda: self.h.n_samples >= start + n, timeout):
+            pytest.fail(
+                f"no joint_states from the driver (got {self.h.n_samples - start}):\n"
+                f"{self.driver.output()}"
+            )
+
+    def applied(self) -> float:
+        return self.tb.status()["applied_force"]
+
+    def wait_applied(self, value: float, timeout: float = 5.0, tol: float = 1e-3) -> float:
+        """Wait until the board applies ``value``; returns when it did [monotonic s]."""
+        ok = wait_for(lambda: abs(self.applied() - value) <= tol, timeout, 0.02)
+        assert ok, (
+            f"board applies {self.applied()} N, expected {value} N\n{self.tb.status()}\n"
+            f"{self.driver.output()}"
+        )
+        return time.monotonic()
+
+    def arm_and_drive(self, force: float) -> None:
+        self.h.force = force
+        self.wait_samples(50)
+        time.sleep(0.1)
+        ok, msg = self.h.call("arm")
+        assert ok, msg
+        self.wait_applied(force)
+
+    def wait_fault(self, name: str, timeout: float = 5.0) -> dict[str, str]:
+        def has_it():
+            return name in self.h.diag.get("faults", "")
+
+        assert wait_for(has_it, timeout), f"{name} not reported: {self.h.diag}"
+        return self.h.diag
+
+
+@pytest.fixture
+def rig(tmp_path, start_node, ros_context):
+    made: list = []
+
+    def make(
+        *board: str, driver: tuple[str, ...] = (), pty: bool = False, samples: bool = True
+    ) -> Rig:
+        tb = Testbed(tmp_path, board, pty)
+        made.append(tb)
+        if pty:
+            link = ("-p", "transport:=serial", "-p", f"serial_port:={tb.pty_link}")
+        else:
+            link = ("-p", "transport:=udp", "-p", f"udp_port:={tb.info['udp_port']}")
+        drv = start_node("crane_control", "driver", *link, *TEST_TIMEOUTS, *driver)
+        h = Harness(ros_context)
+        made.append(h)
+        r = Rig(tb, drv, h)
+        if samples:
+            r.wait_samples()
+        return r
+
+    yield make
+    for m in reversed(made):
+        (m.close if isinstance(m, Harness) else m.stop)()
+
+
+# --- the contract -----------------------------------------------------------------------------
+
+
+def test_joint_states_carry_the_boards_counts_in_si_with_the_board_clocks_spacing(rig):
+    r = rig(
+        "--hold", "--x0", "0.3", "--theta0", "0.05",
+        "--trolley-zero-counts", "123456", "--trolley-sign", "-1",
+        "--swing-zero-counts", "-777", "--swing-sign", "-1", "--counts-per-metre", "40000",
+        driver=(
+            "-p", "trolley_zero_counts:=123456", "-p", "trolley_sign:=-1",
+            "-p", "swing_zero_counts:=-777", "-p", "swing_sign:=-1",
+            "-p", "counts_per_metre:=40000.0",
+        ),
+    )  # fmt: skip
+    r.wait_samples(500)
+    samples = list(r.h.samples)[-400:]
+    for _t, x, th, xd, thd, f, names in samples:
+        assert names == ["trolley", "payload_swing"]
+        assert x == pytest.approx(0.3, abs=1 / 40000)
+        assert th == pytest.approx(0.05, abs=1 / COUNTS_PER_RADIAN)
+        assert xd == 0.0 and thd == 0.0 and f == 0.0
+    stamps = [s[0] for s in samples]
+    steps = sorted(b - a for a, b in itertools.pairwise(stamps))
+    assert all(d > 0 for d in steps)  # strictly increasing
+    assert steps[len(steps) // 2] == pytest.approx(1e-3, abs=5e-6)  # the board's 1 kHz
+    assert abs(stamps[-1] - time.time()) < 5.0  # on the host clock
+
+
+def test_a_positive_force_moves_the_trolley_to_plus_x_whatever_the_wiring(rig):
+    # The board counts backwards and its motor is wired the other way round; the
+    # driver is told so, and the controller's sign convention holds.
+    wiring = ("--trolley-sign", "-1", "--force-sign", "-1", "--trolley-zero-counts", "5000")
+    r = rig(
+        *wiring,
+        driver=(
+            "-p",
+            "trolley_sign:=-1",
+            "-p",
+            "force_sign:=-1",
+            "-p",
+            "trolley_zero_counts:=5000",
+        ),
+    )
+    r.arm_and_drive(12.0)
+    time.sleep(0.5)
+    st = r.tb.status()
+    x_js = r.h.samples[-1][1]
+    assert st["x"] > 0.01 and x_js > 0.01
+    assert x_js == pytest.approx(st["x"], abs=0.02)
+    assert r.h.samples[-1][5] == pytest.approx(12.0)  # effort = applied force, SI sign
+    assert r.h.samples[-1][3] > 0.0  # and the estimated velocity is positive
+
+
+def test_a_disarmed_driver_never_sends_a_nonzero_command(rig):
+    r = rig()
+    r.h.force = 20.0
+    for bad in (math.nan, math.inf, -30.0):
+        time.sleep(0.3)
+        r.h.publish(bad)
+    time.sleep(1.0)
+    st = r.tb.status()
+    assert st["commands"] > 300  # the driver kept sending, at the board's rate
+    assert st["max_abs_command"] == 0.0
+    assert st["nonzero_commands_disarmed"] == 0
+    assert not st["armed"] and st["arms"] == 0
+    assert all(row["force_applied_n"] == 0.0 for row in r.tb.rows())
+    diag = r.h.fresh_diag()
+    assert diag["mode"] == "disarmed" and diag["faults"] == "none"
+    assert int(diag["nonfinite_commands"]) >= 2
+
+
+def test_arm_is_refused_without_a_controller_and_then_follows_the_command(rig):
+    r = rig()
+    ok, msg = r.h.call("arm")
+    assert not ok and "start the controller before arming" in msg
+    assert r.tb.status()["max_abs_command"] == 0.0
+    r.arm_and_drive(3.0)
+    assert r.h.fresh_diag()["mode"] == "armed"
+    ok, _ = r.h.call("disarm")
+    assert ok
+    r.wait_applied(0.0)
+    assert not r.tb.status()["armed"]
+
+
+# --- every fault: zero force, latched, reported, cleared only by reset ----------------------
+
+
+def _set(attr, value):
+    def act(r):
+        setattr(r.h, attr, value)
+
+    return act
+
+
+FAULTS = {
+    # name: (trigger, clear before reset, extra driver params, reset refused while present)
+    "command_timeout": (_set("force", None), _set("force", 3.0), (), False),
+    "non_finite_command": (lambda r: r.h.publish(math.nan), None, (), False),
+    "device_timeout": (lambda r: r.tb.control("silence 1.5"), None, (), True),
+    "emergency_stop": (
+        lambda r: r.tb.control("estop 1"), lambda r: r.tb.control("estop 0"), (), True
+    ),
+    "emergency_stop_service": (lambda r: r.h.call("emergency_stop"), None, (), False),
+    "amplifier_fault": (
+        lambda r: r.tb.control("amp_fault 1"), lambda r: r.tb.control("amp_fault 0"), (), True
+    ),
+    "limit_switch_left": (
+        lambda r: r.tb.control("limit left 1"), lambda r: r.tb.control("limit left auto"), (),
+        True,
+    ),
+    "device_disarmed": (lambda r: r.tb.control("disarm"), None, (), False),
+    "max_swing": (
+        lambda r: r.tb.control("kick 0.6"),
+        lambda r: r.h.set_param("max_swing", 0.35),
+        ("-p", "max_swing:=0.05"),
+        False,
+    ),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("fault", list(FAULTS))
+def test_every_fault_ends_in_zero_force_and_a_latched_reported_fault(rig, fault):
+    trigger, clear, extra, persists = FAULTS[fault]
+    r = rig(driver=extra)
+    r.arm_and_drive(3.0)
+
+    t_trigger = time.monotonic()
+    trigger(r)
+    r.wait_applied(0.0, timeout=5.0)
+    rows = [row for row in r.tb.rows() if row["t_mono_s"] >= t_trigger]
+    first_zero = next(row for row in rows if row["force_applied_n"] == 0.0)
+    # The watchdogs are 0.5 s here; everything else acts at once. Tolerant bound.
+    assert first_zero["t_mono_s"] - t_trigger < 1.5
+    diag = r.wait_fault(fault)
+    assert r.h.diag_level == 2  # ERROR
+    assert fault in diag["fault_reasons"]
+    if fault in ("command_timeout", "non_finite_command", "device_timeout"):
+        assert int(diag["watchdog_trips"]) == 1
+
+    # Latched: a controller publishing again does not bring the force back.
+    r.h.force = 3.0
+    time.sleep(0.4)
+    after = [row for row in r.tb.rows() if row["t_mono_s"] >= first_zero["t_mono_s"]]
+    assert len(after) > 300 and all(row["force_applied_n"] == 0.0 for row in after)
+    assert not r.tb.status()["armed"]
+    ok, msg = r.h.call("arm")
+    assert not ok and "reset" in msg
+
+    if persists:
+        ok, msg = r.h.call("reset")
+        assert not ok and "cannot reset" in msg
+    if clear:
+        clear(r)
+    assert wait_for(lambda: r.h.call("reset")[0], 5.0, 0.1), r.h.call("reset")[1]
+    assert r.applied() == 0.0  # reset never re-arms
+    assert r.h.fresh_diag()["mode"] == "disarmed"
+    time.sleep(0.1)
+    ok, msg = r.h.call("arm")
+    assert ok, msg
+    r.wait_applied(3.0)
+
+
+def test_corrupted_and_dropped_frames_are_counted_and_never_become_a_state(rig):
+    r = rig("--hold", "--x0", "0.25", "--theta0", "0.03")
+    n0 = r.h.n_samples
+    r.tb.control("drop 30")
+    r.tb.control("corrupt 200")
+    r.tb.control("garbage 50")  # one junk datagram
+    assert wait_for(lambda: r.tb.status()["frames"]["corrupt"] >= 200, 5.0)
+    time.sleep(0.3)
+    diag = r.h.fresh_diag()
+    assert int(diag["bad_checksums"]) == 200  # one datagram, one frame, one count
+    assert int(diag["bad_headers"]) == 1
+    assert int(diag["dropped_frames"]) >= 230  # the dropped and the corrupt ones
+    assert diag["faults"] == "none"
+    got = list(r.h.samples)[-(r.h.n_samples - n0) :]
+    assert len(got) > 200
+    assert all(abs(s[1] - 0.25) <= 1e-5 and abs(s[2] - 0.03) <= 1 / COUNTS_PER_RADIAN for s in got)
+
+
+def test_travel_limit_blocks_outward_force_and_passes_inward_force(rig):
+    r = rig("--hold", "--x0", "1.07", driver=("-p", "travel_max:=1.05"))
+    r.arm_and_drive(-4.0)  # inward: passes
+    r.h.force = 4.0  # outward: blocked
+    r.wait_applied(0.0)
+    time.sleep(0.2)
+    assert r.applied() == 0.0 and r.tb.status()["armed"]
+    assert int(r.h.fresh_diag()["travel_blocked_outputs"]) > 0
+
+
+def test_parameters_are_validated_and_applied_live(rig):
+    r = rig()
+    ok, reason = r.h.set_param("travel_min", 2.0)
+    assert not ok and "travel_min must be < travel_max" in reason
+    ok, reason = r.h.set_param("transport", "serial")
+    assert not ok
+    r.arm_and_drive(10.0)
+    ok, reason = r.h.set_param("counts_per_metre", 5000.0)
+    assert not ok and "disarm before changing calibration" in reason
+    ok, reason = r.h.set_param("max_force", 2.5)
+    assert ok, reason
+    r.wait_applied(2.5)
+
+
+def test_shutdown_sends_zero_and_disarm_before_the_board_watchdog_would(rig):
+    r = rig()
+    r.arm_and_drive(3.0)
+    t = time.monotonic()
+    r.driver.signal(2)  # SIGINT
+    r.wait_applied(0.0, timeout=1.5)  # the board's own link watchdog is 2 s here
+    st = r.tb.status()
+    assert not st["armed"] and not st["host_timeout"] and st["disarms"] >= 1
+    assert time.monotonic() - t < 1.5
+    assert r.driver.wait(10.0) == 0
+
+
+def test_serial_transport_over_a_pty_resyncs_and_drives(rig):
+    r = rig("--no-udp", pty=True)
+    r.wait_samples(300)
+    r.tb.control("garbage 700")
+    r.tb.control("corrupt 100")
+    time.sleep(0.5)
+    diag = r.h.fresh_diag()
+    assert int(diag["bad_checksums"]) >= 100  # plus any false sync inside the corruption
+    assert int(diag["garbage_bytes"]) >= 700
+    assert diag["faults"] == "none"
+    assert 800 < float(diag["loop_rate_hz"]) < 1200
+    assert r.tb.status()["pty_rx"]["frames_ok"] > 500  # the driver's frames, over the pty
+    r.arm_and_drive(3.0)
+    t = time.monotonic()
+    r.h.force = None
+    r.wait_applied(0.0, timeout=3.0)
+    assert time.monotonic() - t < 2.0
+    r.wait_fault("command_timeout")
+
+
+def test_a_missing_serial_port_stops_the_driver_with_a_clear_message(start_node, tmp_path):
+    p = start_node("crane_control", "driver", "-p", f"serial_port:={tmp_path / 'no-such-tty'}")
+    assert p.wait(30.0) == 2
+    assert "cannot open serial port" in p.output()
+
+
+# --- the closed loop with the real controller -------------------------------------------------
+
+
+def _apdsmc_unavailable() -> str:
+    exe = executable("crane_control", "apdsmc")
+    if not exe.exists():
+        return f"{exe} is not installed yet"
+    if importlib.util.find_spec("crane_control.controller_node") is None:
+        return "crane_control.controller_node (the apdsmc executable's module) is not written yet"
+    return ""
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(bool(_apdsmc_unavailable()), reason=_apdsmc_unavailable() or "available")
+def test_apdsmc_through_driver_and_emulator_brings_the_trolley_to_0_6_m(rig, start_node):
+    # Watchdogs at 0.2 s: a 150 ms stall of this machine must not end the run.
+    r = rig(driver=("-p", "command_timeout:=0.2", "-p", "device_timeout:=0.2"))
+    ctl = start_node("crane_control", "apdsmc")
+    assert wait_for(lambda: r.tb.status()["commands"] > 0, 20.0)
+    n = r.h.n_samples
+    ok = wait_for(lambda: r.h.n_samples > n + 100, 20.0)
+    assert ok, ctl.output()
+    # The controller answers every sample; arm once its commands flow.
+    deadline = time.monotonic() + 20.0
+    while True:
+        ok, msg = r.h.call("arm")
+        if ok or time.monotonic() > deadline:
+            break
+        time.sleep(0.2)
+    assert ok, f"{msg}\n{ctl.output()}"
+    time.sleep(15.0)
+    st = r.tb.status()
+    assert st["armed"], f"{r.h.diag}\n{r.driver.output()}"
+    assert st["x"] == pytest.approx(0.6, abs=0.02)
+    assert abs(st["theta"]) < math.radians(1.0)
