@@ -15,7 +15,6 @@ import signal
 import time
 
 import pytest
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import Log
 from rclpy.node import Node
@@ -150,9 +149,11 @@ class Harness:
         self.ex.add_node(self.node)
         self.ex.add_node(self.t)
         assert self.spin_until(
-            lambda: self.pub.get_subscription_count() > 0
-            and self.node._force_pub.get_subscription_count() > 0
-            and self.node._state_pub.get_subscription_count() > 0,
+            lambda: (
+                self.pub.get_subscription_count() > 0
+                and self.node._force_pub.get_subscription_count() > 0
+                and self.node._state_pub.get_subscription_count() > 0
+            ),
             START_TIMEOUT,
         ), "the test node and the controller did not discover each other"
 
@@ -251,11 +252,7 @@ class Harness:
         return found[0], kv(found[0])
 
     def log_lines(self, words: str, level: int | None = None) -> list[str]:
-        return [
-            m.msg
-            for m in self.logs
-            if words in m.msg and (level is None or m.level == level)
-        ]
+        return [m.msg for m in self.logs if words in m.msg and (level is None or m.level == level)]
 
 
 def kv(status: DiagnosticStatus) -> dict[str, str]:
@@ -331,13 +328,13 @@ def test_lockstep_through_the_node_is_the_pure_model_run_with_one_record_per_for
 
 def test_no_state_yet_means_no_force(make_harness):
     h = make_harness(default_law="pd")
-    _, v = h.wait_diag(lambda d, v: v["samples"] == "0", "the node alive and waiting")
-    assert "waiting" in h.diags[-1].message and h.diags[-1].level == DiagnosticStatus.WARN
+    st, _ = h.wait_diag(lambda d, v: v["samples"] == "0", "the node alive and waiting")
+    assert "waiting" in st.message and st.level == DiagnosticStatus.WARN
     assert h.forces == [] and h.records == []
     # an invalid first sample is counted but commands nothing either: no valid state yet
     bad = joint_state(lockstep_stamp_ns(0, DT), REST, pos=[math.nan, 0.0])
     f = h.no_command(bad, probe=(lockstep_stamp_ns(1, DT), REST))
-    assert f == LAWS["pd"]().update(REST, 0.0) == pytest.approx(40.0 * 0.6)
+    assert f == pytest.approx(40.0 * 0.6)  # pd: -k_p (x - p_d), the probe's own force
     assert h.node.invalid_samples == 1 and h.node.loop.counters.steps == 1
 
 
@@ -419,13 +416,19 @@ def test_an_unknown_law_is_rejected_with_the_valid_names(make_harness):
 
 
 @needs_apdsmc
-def test_an_atomic_set_with_one_bad_value_applies_none(make_harness):
+@pytest.mark.parametrize(
+    "bad_param, words",
+    [
+        (double("apdsmc.k_s", -1.0), "k_s"),  # refused by the descriptor's range
+        (double("plant.cable_length", 0.0), "cable_length"),  # refused by our validator
+    ],
+    ids=["range", "validator"],
+)
+def test_an_atomic_set_with_one_bad_value_applies_none(make_harness, bad_param, words):
     h = make_harness()
     s, forces = h.closed_loop(REST, 0, 200)
-    bad = h.set_atomically(
-        double("target_position", 0.3), double("apdsmc.k_d", 8.0), double("apdsmc.k_s", -1.0)
-    )
-    assert not bad.successful and "k_s" in bad.reason, bad.reason
+    bad = h.set_atomically(double("target_position", 0.3), double("apdsmc.k_d", 8.0), bad_param)
+    assert not bad.successful and words in bad.reason, bad.reason
     assert h.get("target_position", "apdsmc.k_d", "apdsmc.k_s") == [0.6, 6.0, 10.0]
     s, more = h.closed_loop(s, 200, 201)
     assert_same(forces + more, list(reference("apdsmc", 201).force), "nothing applied")
@@ -496,29 +499,33 @@ def test_the_nominal_plant_reaches_a_model_based_law_on_the_next_step(make_harne
 
 @needs_apdsmc
 @pytest.mark.parametrize("to", sorted(set(LAWS) - {"apdsmc"}))
-def test_a_law_switch_mid_swing_starts_from_the_current_state_within_max_force(
-    make_harness, to
-):
+def test_a_law_switch_mid_swing_starts_from_the_current_state_within_max_force(make_harness, to):
     h = make_harness(overrides={"max_force": 40.0})
-    s, forces = h.closed_loop(REST, 0, 1500)
-    assert abs(s.theta) > math.radians(0.5)  # mid-swing
+    k_sw, n = 400, 2000  # APD-SMC's largest swing from rest, 1.7 deg at 0.4 s
+    s, forces = h.closed_loop(REST, 0, k_sw)
+    assert abs(s.theta) > math.radians(1.0) and s.x_dot > 0.05  # mid-swing, moving
     (res,) = h.set(Parameter("law", Parameter.Type.STRING, to))
     assert res.successful, res.reason
-    s, more = h.closed_loop(s, 1500, 3000)
+    s, more = h.closed_loop(s, k_sw, n)
 
     def switch(k, loop):
-        if k == 1500:
+        if k == k_sw:
             new = LAWS[to]()
             new.set_plant(PLANT)
             loop.switch_law(new)
 
     ref = simulate(
-        LAWS["apdsmc"](), plant=PLANT, duration=2.999, dt=DT, max_force=40.0, before_step=switch
+        LAWS["apdsmc"](),
+        plant=PLANT,
+        duration=(n - 1) * DT,
+        dt=DT,
+        max_force=40.0,
+        before_step=switch,
     )
     assert_same(forces + more, list(ref.force), f"apdsmc -> {to}")
     assert max(abs(f) for f in forces + more) <= 40.0
     ids = [controller_state_to_dict(r)["law_id"] for r in h.records]
-    assert set(ids[:1500]) == {LAW_IDS["apdsmc"]} and set(ids[1500:]) == {LAW_IDS[to]}
+    assert set(ids[:k_sw]) == {LAW_IDS["apdsmc"]} and set(ids[k_sw:]) == {LAW_IDS[to]}
     assert controller_state_labels(h.records[-1]) == CONTROLLER_STATE_HEADER + LAWS[to].labels
 
 
@@ -530,8 +537,8 @@ def test_saturation_is_clamped_counted_and_reported_once_per_episode(make_harnes
     assert forces[0] == 0.0 and forces[1:] == [100.0] * 39
     rec = controller_state_to_dict(h.records[-1])
     assert rec["saturated"] == 1.0 and rec["force_raw_n"] == pytest.approx(39e3)
-    _, v = h.wait_diag(lambda d, v: v["saturation_episodes"] == "1", "one saturation episode")
-    assert v["saturated_steps"] == "39"
+    _, v = h.wait_diag(lambda d, v: v["saturated_steps"] == "39", "39 saturated steps")
+    assert v["saturation_episodes"] == "1"
     assert h.spin_until(lambda: h.log_lines("saturated"))
     assert len(h.log_lines("saturated")) == 1
     (res,) = h.set(double("max_force", 25.0))
@@ -684,8 +691,8 @@ def test_stale_input_is_reported_and_the_gap_is_not_integrated_on_resume(make_ha
     st, v = h.wait_diag(lambda d, v: v["stale_input"] == "True", "stale input")
     assert st.level == DiagnosticStatus.WARN and "stale input" in st.message
     assert v["stale_episodes"] == "1"
-    assert len(h.log_lines("stale input")) <= 1
     assert h.spin_until(lambda: h.log_lines("stale input"))
+    assert len(h.log_lines("stale input")) == 1
     # the plant resumes 500 ms later: no wind-up from the gap
     f = h.exchange(lockstep_stamp_ns(510, DT), REST)
     assert f == pytest.approx(9.0)
@@ -741,7 +748,7 @@ class Remote:
         self.node = Node("controller_process_test", context=ctx)
         self.forces: list[float] = []
         self.pub = self.node.create_publisher(JointState, JOINT_STATES, CONTROL_QOS)
-        self.node.create_subscription(
+        self.sub = self.node.create_subscription(
             Float64, FORCE_COMMAND, lambda m: self.forces.append(m.data), CONTROL_QOS
         )
         self.ex = make_executor("events", context=ctx)
@@ -752,12 +759,25 @@ class Remote:
 
     def connect(self, proc):
         ok = self.spin_until(
-            lambda: self.pub.get_subscription_count() > 0
-            and self.node.count_publishers(FORCE_COMMAND) > 0
-            or not proc.alive(),
+            lambda: (
+                (self.pub.get_subscription_count() > 0 and self.sub.get_publisher_count() > 0)
+                or not proc.alive()
+            ),
             START_TIMEOUT,
         )
         assert ok and proc.alive(), f"controller did not come up:\n{proc.output()}"
+
+    def first_force(self, stamp_ns, s: PlantState, timeout=REPLY_TIMEOUT) -> float:
+        """Publish the sample until its force arrives: a message sent before the
+        controller's subscription matched ours is lost, and a repeat is a duplicate
+        stamp, which the controller drops, so exactly one force comes back."""
+        msg = joint_state(stamp_ns, s)
+        deadline = time.monotonic() + timeout
+        while not self.forces and time.monotonic() < deadline:
+            self.pub.publish(msg)
+            self.spin_until(lambda: self.forces, 0.05)
+        assert len(self.forces) == 1, self.forces
+        return self.forces[0]
 
     def law(self):
         client = AsyncParameterClient(self.node, NODE_NAME)
@@ -781,8 +801,8 @@ def test_the_apdsmc_executable_stops_on_a_signal_within_1_s_exit_0_last_force_ze
     try:
         r.connect(proc)
         assert r.law() == "apdsmc"  # the apdsmc executable's default law
-        s = REST
-        for k in range(300):
+        s = rk4_step(REST, r.first_force(lockstep_stamp_ns(0, DT), REST), DT, PLANT)
+        for k in range(1, 300):
             n = len(r.forces)
             r.pub.publish(joint_state(lockstep_stamp_ns(k, DT), s))
             assert r.spin_until(lambda n=n: len(r.forces) > n, REPLY_TIMEOUT), proc.output()
@@ -807,9 +827,8 @@ def test_the_controller_executable_takes_its_law_from_the_parameter(start_node, 
     try:
         r.connect(proc)
         assert r.law() == "pd"
-        r.pub.publish(joint_state(lockstep_stamp_ns(0, DT), REST))
-        assert r.spin_until(lambda: r.forces, REPLY_TIMEOUT)
-        assert r.forces[0] == pytest.approx(40.0 * 0.6)  # pd's k_p (x - p_d)
+        f = r.first_force(lockstep_stamp_ns(0, DT), REST)
+        assert f == pytest.approx(40.0 * 0.6)  # pd: -k_p (x - p_d)
     finally:
         r.close()
 

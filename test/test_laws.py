@@ -489,3 +489,11 @@ def test_smc_differs_from_the_printed_law_only_by_the_reaching_sign_and_friction
     reaching = c * 1.3 * math.tanh(_s11(st))
     expect = smc_as_printed(st) - 2 * reaching + friction(st.x_dot, NOMINAL)
     assert law.update(st, 0.0) == pytest.approx(expect, rel=1e-12)
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_a_reset_at_a_non_finite_state_does_not_stick(name):
+    law = started(LAWS[name], PlantState(math.nan, math.inf, math.nan, -math.inf))
+    for k in range(3):
+        assert math.isfinite(law.update(MOVING, 1e-3 if k else 0.0))
+    assert all(math.isfinite(v) for v in law.record())

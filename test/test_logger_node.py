@@ -96,14 +96,15 @@ class Feeder:
             self.published += 1
         self.last_i = i
 
-    def run(self, steps, rate: float = 1000.0, stop=None, every=None) -> None:
-        """Publish ``steps`` (ints, or kwargs dicts with "i") at ``rate`` [Hz]; ``stop()``
-        ends early, ``every()`` is called each 10 ms (to spin an executor)."""
+    def run(self, steps, rate: float = 1000.0, stop=None, every=None, burst: int = 10) -> None:
+        """Publish ``steps`` (ints, or kwargs dicts with "i") at ``rate`` [Hz], ``burst``
+        steps at a time; ``stop()`` ends early, ``every()`` is called after each burst (to
+        spin an executor)."""
         t0 = time.monotonic()
         for k, s in enumerate(steps):
             kw = s if isinstance(s, dict) else {"i": s}
             self.step(**kw)
-            if k % 10 == 9:
+            if k % burst == burst - 1:
                 if every is not None:
                     every()
                 if stop is not None and stop():
@@ -532,23 +533,33 @@ def _cpu_seconds(pid: int) -> float:
 
 
 @pytest.mark.slow
-def test_keeps_up_with_1khz_without_losing_a_record(start_node, ros_context, tmp_path):
+def test_keeps_up_with_1khz_and_rides_out_stalls_without_losing_a_record(
+    start_node, ros_context, tmp_path
+):
     run = tmp_path / "run"
     proc = start_logger(start_node, run)
     f = Feeder(ros_context)
     f.wait_for(proc)
     f.run(range(300))
-    c0, t0 = _cpu_seconds(proc.pid), time.monotonic()
-    f.run(range(300, 4300))
-    c1, t1 = _cpu_seconds(proc.pid), time.monotonic()
+    busy_s = cpu_s = 0.0
+    for start in range(300, 4300, 1000):
+        c0, t0 = _cpu_seconds(proc.pid), time.monotonic()
+        f.run(range(start, start + 1000), burst=1)  # one step per millisecond, as the plant
+        busy_s += time.monotonic() - t0
+        cpu_s += _cpu_seconds(proc.pid) - c0
+        # A 150 ms stall of the logger (as the VM does now and then): the deep queue of
+        # LOGGING_QOS must carry it without losing a record.
+        proc.signal(signal.SIGSTOP)
+        time.sleep(0.15)
+        proc.signal(signal.SIGCONT)
     assert wait_until(lambda: csv_rows(run / "log.csv") >= 4300, 10), proc.output()
     rc, _ = stop(proc)
     assert rc == 0
     s = summary(run)
     assert s["rows_written"] == 4300 and s["lost_records"] == 0
     assert s["plant_samples_without_record"] == 0
-    load = (c1 - c0) / (t1 - t0)
-    print(f"logger CPU at {4000 / (t1 - t0):.0f} steps/s: {100 * load:.1f} % of a core")
+    load = cpu_s / busy_s
+    print(f"logger CPU at {4000 / busy_s:.0f} steps/s: {100 * load:.1f} % of a core")
     # The budget is 25 % (measured ~20 % on the 2-core VM); this catches a gross regression
     # such as deserialising every message again (~35 %) without failing on a busy machine.
     assert load < 0.45

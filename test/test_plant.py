@@ -315,3 +315,27 @@ def test_the_sample_clock_refuses_a_bad_rate_and_an_unstarted_due():
         SampleClock(0.0)
     with pytest.raises(RuntimeError, match="before start"):
         SampleClock(1000.0).due(0)
+
+
+def test_answer_timing_measures_round_trips_and_counts_missed_updates():
+    from crane_sim.plant import AnswerTiming
+
+    t = AnswerTiming()
+    t.published(0)
+    t.answered(150_000)  # 150 us
+    t.answered(160_000)  # a second command for the same sample is not a round trip
+    t.published(1_000_000)
+    t.published(2_000_000)  # the sample at 1 ms was never answered: one missed update
+    t.answered(2_400_000)  # 400 us
+    s = t.summary()
+    assert (s["samples"], s["answers"], s["missed_updates"]) == (3, 2, 1)
+    assert s["rtt_p50_us"] == 160.0  # upper edge of the 150-160 us bin
+    assert s["rtt_p99_us"] == 410.0
+
+
+def test_answer_timing_without_answers_reports_nan_not_zero():
+    import math
+
+    from crane_sim.plant import AnswerTiming
+
+    assert math.isnan(AnswerTiming().percentile_us(50))

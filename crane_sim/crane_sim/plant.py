@@ -319,3 +319,61 @@ class SampleClock:
             self.n = 0
             return 1
         return min(backlog, self.steps_per_tick)
+
+
+class AnswerTiming:
+    """Round trip of the control loop as the plant sees it (for /diagnostics and bench).
+
+    ``published(t)`` when a sample goes out, ``answered(t)`` when a force_command comes
+    in (monotonic ns). The round trip is publish -> first command after it; a sample whose
+    answer has not arrived when the next sample is published is a *missed update* (the
+    plant steps on with the previous force). Round trips go into a histogram of 10 us
+    bins up to 50 ms (beyond: the last bin), so a long run costs no memory growth.
+    """
+
+    BIN_NS = 10_000
+    BINS = 5_000
+
+    def __init__(self) -> None:
+        self.hist = [0] * self.BINS
+        self.answers = 0
+        self.missed = 0
+        self.samples = 0
+        self._pending_ns: int | None = None
+
+    def published(self, mono_ns: int) -> None:
+        if self._pending_ns is not None and self.samples:
+            self.missed += 1
+        self._pending_ns = mono_ns
+        self.samples += 1
+
+    def answered(self, mono_ns: int) -> None:
+        t = self._pending_ns
+        if t is None:
+            return  # a second command for the same sample, or one before any sample
+        self._pending_ns = None
+        b = (mono_ns - t) // self.BIN_NS
+        self.hist[b if b < self.BINS else self.BINS - 1] += 1
+        self.answers += 1
+
+    def percentile_us(self, q: float) -> float:
+        """Upper edge of the bin holding the q-th percentile [us] (nan without answers)."""
+        if not self.answers:
+            return math.nan
+        rank = max(1, math.ceil(q / 100.0 * self.answers))
+        acc = 0
+        for i, n in enumerate(self.hist):
+            acc += n
+            if acc >= rank:
+                return (i + 1) * self.BIN_NS / 1000.0
+        return self.BINS * self.BIN_NS / 1000.0
+
+    def summary(self) -> dict[str, float]:
+        return {
+            "samples": self.samples,
+            "answers": self.answers,
+            "missed_updates": self.missed,
+            "missed_pct": 100.0 * self.missed / max(1, self.samples - 1),
+            "rtt_p50_us": self.percentile_us(50),
+            "rtt_p99_us": self.percentile_us(99),
+        }

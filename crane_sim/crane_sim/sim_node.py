@@ -28,6 +28,7 @@ Modes (parameter ``mode``, read-only)
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from dataclasses import fields
@@ -58,7 +59,7 @@ from crane_msgs_py.topics import (
     LOCKSTEP_T0_NS,
 )
 from crane_sim.model import PARAM_UNITS, CraneParams, PayloadPulse, PlantState
-from crane_sim.plant import MODES, Plant, SampleClock, validate_settings
+from crane_sim.plant import MODES, AnswerTiming, Plant, SampleClock, validate_settings
 
 CATCH_UP_STEPS_PER_TICK = 4
 """Realtime: at most this many steps per timer tick. A backlog (after a pause) is worked
@@ -141,6 +142,7 @@ class CraneSimNode(Node):
         )
         self._published = 0
         self._last_stamp_s = 0.0
+        self.timing = AnswerTiming()
 
         self._lockstep = self._mode == "lockstep"
         self._lockstep_started = False
@@ -324,6 +326,7 @@ class CraneSimNode(Node):
         self._js_pub.publish(
             self._writer.write(stamp_ns, s.x, s.x_dot, s.theta, s.theta_dot, effort)
         )
+        self.timing.published(time.monotonic_ns())
         self._published += 1
 
     # --- realtime -------------------------------------------------------------------------
@@ -372,6 +375,7 @@ class CraneSimNode(Node):
     # --- callbacks ------------------------------------------------------------------------
 
     def _on_force(self, msg: Float64) -> None:
+        self.timing.answered(time.monotonic_ns())
         if not self._plant.command(msg.data):
             self.get_logger().warning(
                 f"ignored a non-finite force_command ({msg.data!r}); holding "
@@ -490,6 +494,12 @@ class CraneSimNode(Node):
         ]
         if self._lockstep:
             pairs.append(("answer_wait_s", f"{answer_wait:.3f}"))
+        tm = self.timing
+        pairs += [
+            ("rtt_p50_us", f"{tm.percentile_us(50):.0f}"),
+            ("rtt_p99_us", f"{tm.percentile_us(99):.0f}"),
+            ("missed_updates", str(tm.missed)),
+        ]
         status.values = [KeyValue(key=k, value=val) for k, val in pairs]
         msg = DiagnosticArray()
         msg.header.stamp = self._system.now().to_msg()
@@ -506,6 +516,9 @@ class CraneSimNode(Node):
         self._publish_sample(self._plant.stop())
         self._js_pub.wait_for_all_acked(Duration(seconds=FINAL_ACK_TIMEOUT_S))
         self.get_logger().info("stopped: applied 0 N, published the final state")
+        # One machine-readable line for scripts/bench and scripts/soak.
+        summary = {**self.timing.summary(), "steps": self._plant.steps_total}
+        print("LOOP_TIMING " + json.dumps(summary), flush=True)
 
 
 main = main_for(CraneSimNode)

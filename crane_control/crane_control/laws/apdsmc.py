@@ -195,8 +195,10 @@ class APDSMCLaw(CachedLaw):
         """New move: P_hat = 0 (paper), int(theta) anchored per decision 3, no bias."""
         self.target = target
         # Decision 3: int(theta)(0) = -(l theta_dot + x_dot)/g, 0 from rest (eq. 31).
-        self._int_theta = -(self._l_over_g * state.theta_dot + self._inv_g * state.x_dot)
-        self._th_prev = state.theta
+        I0 = -(self._l_over_g * state.theta_dot + self._inv_g * state.x_dot)
+        # A non-finite start state must not stick in the integrator.
+        self._int_theta = I0 if I0 - I0 == 0.0 else 0.0
+        self._th_prev = state.theta if state.theta - state.theta == 0.0 else 0.0
         self._p1 = self._p2 = self._p3 = 0.0
         self._bias = 0.0
 

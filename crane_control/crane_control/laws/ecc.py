@@ -77,8 +77,10 @@ class ECCLaw(CachedLaw):
 
     def reset(self, state: PlantState, target: float) -> None:
         self.target = target
-        self._int_theta = -(self._l_over_g * state.theta_dot + self._inv_g * state.x_dot)
-        self._th_prev = state.theta
+        I0 = -(self._l_over_g * state.theta_dot + self._inv_g * state.x_dot)
+        # A non-finite start state must not stick in the integrator.
+        self._int_theta = I0 if I0 - I0 == 0.0 else 0.0
+        self._th_prev = state.theta if state.theta - state.theta == 0.0 else 0.0
         self._bias = 0.0
 
     def set_target(self, state: PlantState, target: float) -> None:
