@@ -186,7 +186,9 @@ def main(argv: list[str]) -> int:
         procs.append(controller)
         sim_extra = ["-p", f"mode:={mode}"]
         if a.lockstep:
-            sim_extra += ["-p", f"lockstep_steps:={steps}"]
+            # Wait for the controller and the logger (both subscribe joint_states), so the
+            # first record is logged too.
+            sim_extra += ["-p", f"lockstep_steps:={steps}", "-p", "lockstep_min_subscribers:=2"]
         sim = Proc(
             "sim",
             [

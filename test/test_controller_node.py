@@ -529,6 +529,26 @@ def test_a_law_switch_mid_swing_starts_from_the_current_state_within_max_force(m
     assert controller_state_labels(h.records[-1]) == CONTROLLER_STATE_HEADER + LAWS[to].labels
 
 
+@needs_apdsmc
+def test_an_inactive_law_is_pre_tuned_and_takes_its_gains_to_the_switch(make_harness):
+    h = make_harness()
+    s, forces = h.closed_loop(REST, 0, 100)
+    (res,) = h.set(double("lqr.k1", 30.0))
+    assert res.successful, res.reason
+    s, more = h.closed_loop(s, 100, 101)  # apdsmc is still in charge, unchanged
+    (res,) = h.set(Parameter("law", Parameter.Type.STRING, "lqr"))
+    assert res.successful, res.reason
+    assert h.node._law.name == "lqr" and h.node._law.gains["k1"] == 30.0
+    _, last = h.closed_loop(s, 101, 102)
+
+    def switch(k, loop):
+        if k == 101:
+            loop.switch_law(LAWS["lqr"]({"k1": 30.0}, PLANT))
+
+    ref = reference("apdsmc", 102, before_step=switch)
+    assert_same(forces + more + last, list(ref.force), "pre-tuned lqr")
+
+
 def test_saturation_is_clamped_counted_and_reported_once_per_episode(make_harness):
     h = make_harness(laws=TEST_LAWS, default_law="clock", overrides={"clock.rate": 1e6})
     stamps = [lockstep_stamp_ns(k, DT) for k in range(40)]
@@ -624,13 +644,14 @@ def test_missing_joint_or_mismatched_lengths_are_rejected_counted_and_named(make
     h = make_harness(default_law="pd")
     s = PlantState(0.1, 0.0, 0.0, 0.0)
     f_ok = h.exchange(lockstep_stamp_ns(0, DT), s)
-    f = h.exchange(lockstep_stamp_ns(1, DT), s, names=["trolley"], pos=[0.1], vel=[0.0])
+    bad = dict(record=False)  # a rejected sample commands 0 N but is no control step
+    f = h.exchange(lockstep_stamp_ns(1, DT), s, names=["trolley"], pos=[0.1], vel=[0.0], **bad)
     assert f == 0.0
     assert "missing joint" in h.node.last_invalid_reason
     assert "payload_swing" in h.node.last_invalid_reason  # names expected and received
-    f = h.exchange(lockstep_stamp_ns(2, DT), s, pos=[0.1], vel=[0.0, 0.0])
+    f = h.exchange(lockstep_stamp_ns(2, DT), s, pos=[0.1], vel=[0.0, 0.0], **bad)
     assert f == 0.0 and "array lengths" in h.node.last_invalid_reason
-    f = h.exchange(lockstep_stamp_ns(3, DT), s, names=["trolley", "boom"])
+    f = h.exchange(lockstep_stamp_ns(3, DT), s, names=["trolley", "boom"], **bad)
     assert f == 0.0 and "boom" in h.node.last_invalid_reason
     assert h.node.invalid_samples == 3 and h.node.invalid_episodes == 1
     # reordered and extra joints are fine: same force as the canonical order
@@ -684,23 +705,35 @@ def test_a_5_ms_gap_then_a_burst_integrates_the_true_dt_one_command_per_fresh_sa
 
 
 def test_stale_input_is_reported_and_the_gap_is_not_integrated_on_resume(make_harness):
-    h = make_harness(laws=TEST_LAWS, default_law="clock")
+    # A long stale_timeout keeps the lock-step exchanges below (whose pace depends on the
+    # machine) from counting as stale; the default, 10 ms, is checked in the next test.
+    h = make_harness(laws=TEST_LAWS, default_law="clock", overrides={"stale_timeout": 0.5})
     for k in range(10):
         h.exchange(lockstep_stamp_ns(k, DT), REST)
     assert h.forces[-1] == pytest.approx(9.0)
+    assert not h.node._stale
     st, v = h.wait_diag(lambda d, v: v["stale_input"] == "True", "stale input")
     assert st.level == DiagnosticStatus.WARN and "stale input" in st.message
     assert v["stale_episodes"] == "1"
     assert h.spin_until(lambda: h.log_lines("stale input"))
-    assert len(h.log_lines("stale input")) == 1
-    # the plant resumes 500 ms later: no wind-up from the gap
-    f = h.exchange(lockstep_stamp_ns(510, DT), REST)
+    assert len(h.log_lines("stale input")) == 1  # once per episode
+    # the plant resumes 2 s later: no wind-up from the gap
+    f = h.exchange(lockstep_stamp_ns(2010, DT), REST)
     assert f == pytest.approx(9.0)
-    assert h.exchange(lockstep_stamp_ns(511, DT), REST) == pytest.approx(10.0)
+    assert not h.node._stale
+    assert h.exchange(lockstep_stamp_ns(2011, DT), REST) == pytest.approx(10.0)
     assert h.node.loop.counters.gaps == 1
-    n = len(h.diags)
-    _, v = h.wait_diag(lambda d, v: v["stale_input"] == "False", "input fresh again", since=n)
-    assert v["gaps_not_integrated"] == "1"
+    assert h.spin_until(lambda: h.log_lines("resumed"))
+    _, v = h.wait_diag(lambda d, v: v["gaps_not_integrated"] == "1", "the gap counted")
+
+
+def test_stale_timeout_defaults_to_10_ms_and_is_live(make_harness):
+    h = make_harness(default_law="pd")
+    assert h.get("stale_timeout") == 0.01
+    assert h.node._stale_timer.timer_period_ns == 10 * MS
+    (res,) = h.set(double("stale_timeout", 0.05))
+    assert res.successful, res.reason
+    assert h.node._stale_timer.timer_period_ns == 50 * MS
 
 
 def test_diagnostics_report_rate_counts_and_state_at_about_1_hz(make_harness):

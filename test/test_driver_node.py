@@ -88,6 +88,18 @@ class Testbed:
                 if None not in r.values()
             ]
 
+    def first_zero_after(self, t: float, timeout: float = 3.0) -> dict[str, float]:
+        """The first period at or after host time ``t`` in which the board applied 0 N
+        (waits for the record, which is flushed every 50 ms)."""
+        deadline = time.monotonic() + timeout
+        while True:
+            for row in self.rows():
+                if row["t_mono_s"] >= t and row["force_applied_n"] == 0.0:
+                    return row
+            if time.monotonic() > deadline:
+                pytest.fail(f"the record shows no 0 N after t={t:.3f}")
+            time.sleep(0.05)
+
     def stop(self) -> None:
         self.sock.close()
         self.proc.stop()
@@ -155,7 +167,7 @@ class Harness:
         for st in msg.status:
             if st.name.startswith("crane_driver"):
                 self.diag = {kv.key: kv.value for kv in st.values}
-                self.diag_level = st.level
+                self.diag_level = ord(st.level) if isinstance(st.level, bytes) else st.level
                 self.n_diag += 1
 
     def call(self, name: str, timeout: float = 10.0) -> tuple[bool, str]:
@@ -396,8 +408,7 @@ def test_every_fault_ends_in_zero_force_and_a_latched_reported_fault(rig, fault)
     t_trigger = time.monotonic()
     trigger(r)
     r.wait_applied(0.0, timeout=5.0)
-    rows = [row for row in r.tb.rows() if row["t_mono_s"] >= t_trigger]
-    first_zero = next(row for row in rows if row["force_applied_n"] == 0.0)
+    first_zero = r.tb.first_zero_after(t_trigger)
     # The watchdogs are 0.5 s here; everything else acts at once. Tolerant bound.
     assert first_zero["t_mono_s"] - t_trigger < 1.5
     diag = r.wait_fault(fault)

@@ -530,7 +530,8 @@ class ControllerNode(Node):
         self._log.warning(
             f"stale input: no joint_states sample for {age * 1e3:.0f} ms "
             f"(stale_timeout {float(self._values['stale_timeout']) * 1e3:g} ms); "
-            "no command is sent until samples resume"
+            "no command is sent until samples resume",
+            throttle_duration_sec=LOG_THROTTLE,
         )
         self._urgent_diagnostics()
 

@@ -490,7 +490,7 @@ def create_run_folder(path: str | os.PathLike) -> Path:
         raise RunFolderError(
             f"cannot create the run folder '{p}': {e.strerror or e} (choose a writable output_dir)"
         ) from e
-    return p
+    return p.absolute()
 
 
 # --- parameters --------------------------------------------------------------------------
@@ -689,7 +689,6 @@ class RunLog:
         self.snapshot_nodes: list[str] = []
         self.snapshot_missing: list[str] = []
         self._notes: list[tuple[str, str]] = []
-        self._last_sync = time.monotonic()
 
     def _abandon_folder(self) -> None:
         """Remove what this run created when the start fails (only our own files)."""

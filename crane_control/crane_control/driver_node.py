@@ -486,8 +486,11 @@ class DriverNode(Node):
 
     def _log(self, events: list[str]) -> None:
         log = self.get_logger()
-        for e in events:
-            (log.error if e.startswith("FAULT") else log.info)(e)
+        for e in events:  # two call sites: rclpy ties a severity to its caller's line
+            if e.startswith("FAULT"):
+                log.error(e)
+            else:
+                log.info(e)
 
     # --- life cycle ---------------------------------------------------------------------
 
