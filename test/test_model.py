@@ -147,3 +147,20 @@ def test_invalid_parameters_are_refused_with_a_reason(field, value, reason):
 def test_valid_parameters_pass():
     assert CraneParams().validate() == ""
     assert CraneParams().with_(payload_mass=2.05).payload_mass == 2.05
+
+
+@pytest.mark.parametrize(
+    "state, force, f_d",
+    [
+        (PlantState(0.1, 0.3, 0.2, -0.4), 12.0, 0.0),
+        (PlantState(-0.2, -0.05, -1.2, 2.0), -30.0, 0.7),
+        (REST, 0.0, 0.0),
+    ],
+)
+def test_rk4_step_inlines_accelerations_exactly(state, force, f_d):
+    from crane_sim.model import rk4_step_reference
+
+    p = CraneParams(payload_mass=2.05)
+    a = rk4_step(state, force, DT, p, f_d)
+    b = rk4_step_reference(state, force, DT, p, f_d)
+    assert max(abs(u - w) for u, w in zip(a, b, strict=True)) < 1e-15
