@@ -22,6 +22,8 @@ PURE_MODULES = [
     "crane_control.simulate",
     "crane_control.metrics",
     "crane_control.csvlog",
+    "crane_control.batch",
+    "crane_control.report",
 ]
 FORBIDDEN = ("rclpy", "sensor_msgs", "std_msgs", "rcl_interfaces", "diagnostic_msgs")
 

@@ -1,0 +1,351 @@
+"""How fast does the driver end in zero force? Prints the figures (issue 6: < 25 ms after
+the controller is killed mid-move).
+
+Started by ``scripts/measure_driver_failsafe`` (which sets up and fixes the ROS
+environment). Runs ``fake_testbed`` and ``driver`` with their default timeouts (driver:
+command_timeout 20 ms, device_timeout 50 ms), a controller (the real ``apdsmc`` if it is
+installed, else a stand-in that answers every joint_states sample with a constant force),
+arms, lets the trolley move, then injects one fault per trial and reads, from the
+board's record, when the board received the first zero command and when it applied 0 N:
+
+* ``kill -9 controller``  the controller process dies mid-move (the issue's figure);
+* ``nan command``         the controller publishes NaN;
+* ``estop service``       ``~/emergency_stop``;
+* ``board silent``        the board stops sending frames (device watchdog);
+* ``estop button``        the board's button (the board itself cuts the force).
+
+Latency is measured from the host monotonic time just before the fault is injected.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import signal
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+INSTALL = ROOT / "install"
+GOAL_MS = 25.0
+
+
+def exe(package: str, name: str) -> Path:
+    return INSTALL / package / "lib" / package / name
+
+
+def controller_available() -> bool:
+    import importlib.util
+
+    return (
+        exe("crane_control", "apdsmc").exists()
+        and importlib.util.find_spec("crane_control.controller_node") is not None
+    )
+
+
+# --- a stand-in controller: one constant force per joint_states sample ----------------------
+
+
+def run_publisher(force: float) -> int:
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64
+
+    from crane_msgs_py.qos import CONTROL_QOS
+    from crane_msgs_py.runtime import run_nodes
+    from crane_msgs_py.topics import FORCE_COMMAND, JOINT_STATES
+
+    class Publisher(Node):
+        def __init__(self) -> None:
+            super().__init__("failsafe_force_publisher")
+            pub = self.create_publisher(Float64, FORCE_COMMAND, CONTROL_QOS)
+            msg = Float64(data=force)
+            self.create_subscription(JointState, JOINT_STATES, lambda _: pub.publish(msg), 10)
+
+    return run_nodes([Publisher], sys.argv[:1])
+
+
+# --- the measurement -----------------------------------------------------------------------
+
+
+class Board:
+    def __init__(self, tmp: Path) -> None:
+        self.info_file = tmp / "board.json"
+        self.record = tmp / "board.csv"
+        self.log = open(tmp / "board.log", "wb")
+        self.proc = subprocess.Popen(
+            [
+                str(exe("crane_sim", "fake_testbed")),
+                "--info-file",
+                str(self.info_file),
+                "--record",
+                str(self.record),
+            ],
+            stdout=self.log,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
+        deadline = time.monotonic() + 15
+        while not self.info_file.exists():
+            if time.monotonic() > deadline or self.proc.poll() is not None:
+                sys.exit("error: fake_testbed did not start")
+            time.sleep(0.02)
+        self.info = json.loads(self.info_file.read_text())
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.settimeout(0.5)
+
+    def control(self, text: str) -> dict:
+        for _ in range(10):
+            self.sock.sendto(text.encode(), ("127.0.0.1", self.info["control_port"]))
+            try:
+                return json.loads(self.sock.recv(65536))
+            except TimeoutError:
+                continue
+        sys.exit(f"error: fake_testbed does not answer {text!r}")
+
+    def zero_after(self, t: float, timeout: float = 3.0) -> tuple[float, float] | None:
+        """(arrival of the first zero command, start of the first 0 N period) after ``t``."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            with open(self.record) as f:
+                rx = applied = None
+                for r in csv.DictReader(f):
+                    if None in r.values() or float(r["t_mono_s"]) < t:
+                        continue
+                    if rx is None and float(r["force_cmd_n"]) == 0.0:
+                        rx = float(r["cmd_rx_mono_s"])
+                    if applied is None and float(r["force_applied_n"]) == 0.0:
+                        applied = float(r["t_mono_s"])
+                    if rx is not None and applied is not None:
+                        return rx, applied
+            time.sleep(0.05)
+        return None
+
+    def stop(self) -> None:
+        for sig in (signal.SIGINT, signal.SIGKILL):
+            if self.proc.poll() is None:
+                os.killpg(self.proc.pid, sig)
+                try:
+                    self.proc.wait(3)
+                except subprocess.TimeoutExpired:
+                    continue
+        self.log.close()
+
+
+class Operator:
+    """This script's own node: calls the driver's services."""
+
+    def __init__(self) -> None:
+        import rclpy
+        from rclpy.experimental import EventsExecutor
+        from std_srvs.srv import Trigger
+
+        rclpy.init(args=[])
+        self.node = rclpy.create_node("failsafe_operator")
+        self._Trigger = Trigger
+        self.clients = {
+            n: self.node.create_client(Trigger, f"/crane_driver/{n}")
+            for n in ("arm", "reset", "emergency_stop")
+        }
+        self.nan_pub = None
+        self.ex = EventsExecutor()
+        self.ex.add_node(self.node)
+        self._stop = threading.Event()
+        self._t = threading.Thread(target=self._spin, daemon=True)
+        self._t.start()
+
+    def _spin(self) -> None:
+        while not self._stop.is_set():
+            self.ex.spin_once(timeout_sec=0.05)
+
+    def call(self, name: str) -> tuple[bool, str]:
+        c = self.clients[name]
+        if not c.wait_for_service(timeout_sec=10.0):
+            sys.exit(f"error: /crane_driver/{name} not available")
+        fut = c.call_async(self._Trigger.Request())
+        deadline = time.monotonic() + 5.0
+        while not fut.done() and time.monotonic() < deadline:
+            time.sleep(0.005)
+        if not fut.done():
+            return False, "no answer"
+        return fut.result().success, fut.result().message
+
+    def publish_nan(self) -> None:
+        from std_msgs.msg import Float64
+
+        from crane_msgs_py.qos import CONTROL_QOS
+
+        if self.nan_pub is None:
+            self.nan_pub = self.node.create_publisher(Float64, "force_command", CONTROL_QOS)
+            time.sleep(1.0)  # discovery
+        self.nan_pub.publish(Float64(data=math.nan))
+
+    def close(self) -> None:
+        import rclpy
+
+        self._stop.set()
+        self._t.join(2.0)
+        self.ex.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def start_controller(kind: str, sign: float, tmp: Path, k: int) -> subprocess.Popen:
+    if kind == "apdsmc":
+        argv = [
+            str(exe("crane_control", "apdsmc")),
+            "--ros-args",
+            "-p",
+            f"target_position:={0.6 if sign > 0 else 0.0}",
+        ]
+    else:
+        argv = [sys.executable, __file__, "--as-publisher", str(10.0 * sign)]
+    log = open(tmp / f"controller-{k}.log", "wb")
+    return subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+
+
+def wait(pred, timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if pred():
+            return True
+        time.sleep(0.01)
+    return pred()
+
+
+def main(argv: list[str]) -> int:
+    p = argparse.ArgumentParser(prog="scripts/measure_driver_failsafe", description=__doc__)
+    p.add_argument("--trials", type=int, default=8, help="trials per fault (8)")
+    p.add_argument(
+        "--controller",
+        choices=("auto", "apdsmc", "publisher"),
+        default="auto",
+        help="apdsmc if installed (auto), or the constant-force stand-in",
+    )
+    p.add_argument("--as-publisher", type=float, help=argparse.SUPPRESS)
+    a = p.parse_args(argv)
+    if a.as_publisher is not None:
+        return run_publisher(a.as_publisher)
+    kind = a.controller
+    if kind == "auto":
+        kind = "apdsmc" if controller_available() else "publisher"
+    if kind == "apdsmc" and not controller_available():
+        sys.exit("error: apdsmc is not installed (crane_control.controller_node missing)")
+
+    tmp = Path(tempfile.mkdtemp(prefix="failsafe-"))
+    print(
+        f"measure_driver_failsafe: controller={kind}, {a.trials} trials per fault, "
+        f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID')}, logs in {tmp}"
+    )
+    board = Board(tmp)
+    dlog = open(tmp / "driver.log", "wb")
+    driver = subprocess.Popen(
+        [
+            str(exe("crane_control", "driver")),
+            "--ros-args",
+            "-p",
+            "transport:=udp",
+            "-p",
+            f"udp_port:={board.info['udp_port']}",
+        ],
+        stdout=dlog,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+    )
+    op = Operator()
+    faults = ("kill -9 controller", "nan command", "estop service", "board silent", "estop button")
+    results: dict[str, list[tuple[float, float]]] = {f: [] for f in faults}
+    failures: dict[str, int] = {f: 0 for f in faults}
+    k = 0
+    try:
+        for trial in range(a.trials):
+            for fault in faults:
+                k += 1
+                sign = 1.0 if k % 2 else -1.0
+                ctl = start_controller(kind, sign, tmp, k)
+                op.call("reset")
+                ok = wait(lambda: op.call("arm")[0], 20.0)
+                moving = ok and wait(
+                    lambda: abs(board.control("status")["applied_force"]) > 1.0, 5
+                )
+                if not moving:
+                    failures[fault] += 1
+                    print(f"  trial {trial} {fault}: could not arm and move; skipped")
+                    os.killpg(ctl.pid, signal.SIGKILL)
+                    ctl.wait()
+                    continue
+                time.sleep(0.5)  # mid-move
+                t0 = time.monotonic()
+                if fault == "kill -9 controller":
+                    os.killpg(ctl.pid, signal.SIGKILL)
+                elif fault == "nan command":
+                    op.publish_nan()
+                elif fault == "estop service":
+                    op.call("emergency_stop")
+                elif fault == "board silent":
+                    board.control("silence 0.3")
+                elif fault == "estop button":
+                    board.control("estop 1")
+                z = board.zero_after(t0)
+                if fault == "estop button":
+                    board.control("estop 0")
+                if ctl.poll() is None:
+                    os.killpg(ctl.pid, signal.SIGKILL)
+                ctl.wait()
+                time.sleep(0.35)  # the board's silence ends, the stream is fresh again
+                if z is None:
+                    failures[fault] += 1
+                    print(f"  trial {trial} {fault}: no zero force seen")
+                    continue
+                rx, applied = z
+                results[fault].append((1e3 * (rx - t0), 1e3 * (applied - t0)))
+            print(f"  trial {trial + 1}/{a.trials} done")
+    finally:
+        op.close()
+        for proc in (driver,):
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGINT)
+                proc.wait(10)
+        board.stop()
+
+    print(
+        "\nTime from the fault to the board receiving 0 N / applying 0 N [ms] "
+        f"(driver defaults: command_timeout 20 ms, device_timeout 50 ms; goal < {GOAL_MS:g} ms "
+        "for a killed controller):"
+    )
+    print(f"  {'fault':<20} {'n':>3}  {'rx median':>9} {'rx max':>7}  {'0 N median':>10} "
+          f"{'0 N max':>8}  failures")  # fmt: skip
+    for fault in faults:
+        r = results[fault]
+        if not r:
+            print(
+                f"  {fault:<20} {0:>3}  {'-':>9} {'-':>7}  {'-':>10} {'-':>8}  {failures[fault]}"
+            )
+            continue
+        rx = [v[0] for v in r]
+        ap = [v[1] for v in r]
+        print(
+            f"  {fault:<20} {len(r):>3}  {statistics.median(rx):9.1f} {max(rx):7.1f}  "
+            f"{statistics.median(ap):10.1f} {max(ap):8.1f}  {failures[fault]}"
+        )
+    kills = [v[1] for v in results["kill -9 controller"]]
+    if kills:
+        within = sum(1 for v in kills if v < GOAL_MS)
+        print(
+            f"\nkilled controller: 0 N applied within {GOAL_MS:g} ms in {within}/{len(kills)} "
+            f"trials (max {max(kills):.1f} ms)"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
