@@ -168,7 +168,14 @@ def main(argv: list[str]) -> int:
         # first samples already find a controller.
         logger = Proc(
             "logger",
-            [exe("crane_control", "logger"), "--ros-args", "-p", f"output_dir:={run}"],
+            [
+                exe("crane_control", "logger"),
+                "--ros-args",
+                "-p",
+                f"output_dir:={run}",
+                "-p",
+                f"duration:={a.duration}",
+            ],
             node_logs / "logger.log",
         )
         procs.append(logger)
@@ -203,21 +210,19 @@ def main(argv: list[str]) -> int:
 
         t0 = time.monotonic()
         next_print = 1.0
-        while True:
+        # The logger ends the run: with duration:=D it writes the steps with time_s < D
+        # and exits by itself (summary.json: interrupted false); then the others stop.
+        limit = (60.0 + 20.0 * a.duration) if a.lockstep else (a.duration + 30.0)
+        while logger.alive():
             el = time.monotonic() - t0
-            for p in procs:
+            for p in (controller, sim):
                 if not p.alive() and not (a.lockstep and p is sim):
                     print(f"error: {p.name} exited early (status {p.p.returncode}):")
                     print(p.tail())
                     return 1
-            if a.lockstep:
-                if not sim.alive():
-                    break
-                if el > 60.0 + 20.0 * a.duration:
-                    print("error: lock-step run did not finish in time")
-                    return 1
-            elif el >= a.duration:
-                break
+            if el > limit:
+                print(f"error: the run did not finish within {limit:.0f} s")
+                return 1
             if not a.quiet and el >= next_print:
                 print(progress(run, el, a.duration), flush=True)
                 next_print += 1.0
@@ -228,6 +233,10 @@ def main(argv: list[str]) -> int:
         # Stop in reverse start order (sim, controller, logger) so the logger records
         # every last step.
         rcs = {p.name: p.stop() for p in reversed(procs)}
+    if rcs.get("logger") not in (0, None):
+        print(f"error: the logger exited with status {rcs['logger']}:")
+        print((node_logs / "logger.log").read_text(errors="replace")[-2000:])
+        return 1
     bad = {k: v for k, v in rcs.items() if v not in (0, -signal.SIGINT)}
     if bad:
         print(f"warning: exit status {bad}; node logs in {node_logs}")

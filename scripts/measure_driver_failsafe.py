@@ -265,6 +265,7 @@ def main(argv: list[str]) -> int:
     faults = ("kill -9 controller", "nan command", "estop service", "board silent", "estop button")
     results: dict[str, list[tuple[float, float]]] = {f: [] for f in faults}
     failures: dict[str, int] = {f: 0 for f in faults}
+    early: dict[str, int] = {f: 0 for f in faults}
     k = 0
     try:
         for trial in range(a.trials):
@@ -284,6 +285,14 @@ def main(argv: list[str]) -> int:
                     ctl.wait()
                     continue
                 time.sleep(0.5)  # mid-move
+                st = board.control("status")
+                if not st["armed"] or st["applied_force"] == 0.0:
+                    # The 20 ms command watchdog tripped before the fault: the controller
+                    # missed its deadline (a loaded machine). Counted, not measured.
+                    early[fault] += 1
+                    os.killpg(ctl.pid, signal.SIGKILL)
+                    ctl.wait()
+                    continue
                 t0 = time.monotonic()
                 if fault == "kill -9 controller":
                     os.killpg(ctl.pid, signal.SIGKILL)
@@ -323,19 +332,25 @@ def main(argv: list[str]) -> int:
         "for a killed controller):"
     )
     print(f"  {'fault':<20} {'n':>3}  {'rx median':>9} {'rx max':>7}  {'0 N median':>10} "
-          f"{'0 N max':>8}  failures")  # fmt: skip
+          f"{'0 N max':>8}  {'failed':>6}  {'tripped early':>13}")  # fmt: skip
     for fault in faults:
         r = results[fault]
+        tail = f"{failures[fault]:>6}  {early[fault]:>13}"
         if not r:
-            print(
-                f"  {fault:<20} {0:>3}  {'-':>9} {'-':>7}  {'-':>10} {'-':>8}  {failures[fault]}"
-            )
+            print(f"  {fault:<20} {0:>3}  {'-':>9} {'-':>7}  {'-':>10} {'-':>8}  {tail}")
             continue
         rx = [v[0] for v in r]
         ap = [v[1] for v in r]
         print(
             f"  {fault:<20} {len(r):>3}  {statistics.median(rx):9.1f} {max(rx):7.1f}  "
-            f"{statistics.median(ap):10.1f} {max(ap):8.1f}  {failures[fault]}"
+            f"{statistics.median(ap):10.1f} {max(ap):8.1f}  {tail}"
+        )
+    n_early = sum(early.values())
+    if n_early:
+        print(
+            f"\n{n_early} trial(s) tripped the command watchdog before the fault was injected: "
+            "the controller missed the 20 ms deadline (see the driver log); on a loaded machine "
+            "raise command_timeout, or unload it."
         )
     kills = [v[1] for v in results["kill -9 controller"]]
     if kills:

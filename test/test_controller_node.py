@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import signal
+import struct
 import time
 
 import pytest
@@ -21,11 +22,12 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
 from std_srvs.srv import Trigger
 
-from crane_control.controller_node import NODE_NAME, ControllerNode
+from crane_control.controller_node import NODE_NAME, ControllerNode, RecordPacker
 from crane_control.laws import LAWS
 from crane_control.laws.base import ControlLaw, GainSpec
 from crane_control.loop import ControlLoop
@@ -324,6 +326,24 @@ def test_lockstep_through_the_node_is_the_pure_model_run_with_one_record_per_for
     assert last["force_n"] == forces[-1] and last["saturated"] == 0.0
     for lab in LAWS["apdsmc"].labels:
         assert last[lab] == pytest.approx(ref.record[lab][-1], abs=1e-12)
+
+
+@pytest.mark.parametrize("law", sorted(TEST_LAWS))
+def test_a_packed_record_is_the_labelled_message_rclpy_reads(law):
+    labels = CONTROLLER_STATE_HEADER + TEST_LAWS[law].labels
+    packer = RecordPacker(labels)
+    assert packer.serialised  # the fast path is in use on this middleware
+    values = [0.1 * i - 3.0 for i in range(len(labels))]
+    values[labels.index("force_raw_n")] = math.nan
+    values[labels.index("seq")] = 123456789
+    msg = deserialize_message(packer.pack(values), Float64MultiArray)
+    assert controller_state_labels(msg) == labels
+    assert all((d.size, d.stride) == (1, 1) for d in msg.layout.dim)
+    got = controller_state_to_dict(msg)
+    assert math.isnan(got.pop("force_raw_n"))
+    assert got == {k: v for k, v in zip(labels, values, strict=True) if k != "force_raw_n"}
+    with pytest.raises((struct.error, ValueError)):
+        packer.pack(values[:-1])
 
 
 def test_no_state_yet_means_no_force(make_harness):

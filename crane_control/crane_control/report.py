@@ -65,7 +65,7 @@ def plot_run(df, path: str | Path, title: str = "") -> None:
     ax[2].set_ylabel("F [N]")
     if est:
         for c in est:
-            ax[3].plot(t, df[c], label=c.replace("P_hat_", "P̂").replace("_", " [", 1) + "]")
+            ax[3].plot(t, df[c], label=_estimate_label(c))
         ax[3].set_ylabel("estimates")
         ax[3].legend(loc="best", fontsize="small")
     ax[-1].set_xlabel("t [s]")
@@ -75,6 +75,17 @@ def plot_run(df, path: str | Path, title: str = "") -> None:
         fig.suptitle(title)
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+_UNIT_TEXT = {"kg": "kg", "n": "N", "ns2pm2": "N s²/m²"}
+
+
+def _estimate_label(column: str) -> str:
+    """``P_hat_2_n`` -> ``P̂2 [N]``."""
+    parts = column.split("_")  # P, hat, index, unit
+    if len(parts) == 4:
+        return f"P̂{parts[2]} [{_UNIT_TEXT.get(parts[3], parts[3])}]"
+    return column
 
 
 def summary_lines(m: dict[str, float]) -> list[str]:
