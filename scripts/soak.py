@@ -21,7 +21,6 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import itertools
 
 from experiment import PARAMS, ROOT, Proc, exe
 
