@@ -3,10 +3,10 @@ the controller is killed mid-move).
 
 Started by ``scripts/measure_driver_failsafe`` (which sets up and fixes the ROS
 environment). Runs ``fake_testbed`` and ``driver`` with their default timeouts (driver:
-command_timeout 20 ms, device_timeout 50 ms), a controller (the real ``apdsmc`` if it is
-installed, else a stand-in that answers every joint_states sample with a constant force),
-arms, lets the trolley move, then injects one fault per trial and reads, from the
-board's record, when the board received the first zero command and when it applied 0 N:
+command_timeout 20 ms, device_timeout 50 ms), a force publisher that answers every
+joint_states sample like a controller (``--controller apdsmc``: the real controller is the
+one killed), arms, lets the trolley move, then injects one fault per trial and reads, from
+the board's record, when the board received the first zero command and when it applied 0 N:
 
 * ``kill -9 controller``  the controller process dies mid-move (the issue's figure);
 * ``nan command``         the controller publishes NaN;
@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import itertools
 import json
 import math
 import os
@@ -56,6 +57,8 @@ def controller_available() -> bool:
 
 
 def run_publisher(force: float) -> int:
+    """Answers every joint_states sample with +-``force`` [N], reversing at x = 0.2 m and
+    0.8 m, so the trolley is always moving."""
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64
@@ -67,9 +70,17 @@ def run_publisher(force: float) -> int:
     class Publisher(Node):
         def __init__(self) -> None:
             super().__init__("failsafe_force_publisher")
-            pub = self.create_publisher(Float64, FORCE_COMMAND, CONTROL_QOS)
-            msg = Float64(data=force)
-            self.create_subscription(JointState, JOINT_STATES, lambda _: pub.publish(msg), 10)
+            self.pub = self.create_publisher(Float64, FORCE_COMMAND, CONTROL_QOS)
+            self.msg = Float64(data=force)
+            self.create_subscription(JointState, JOINT_STATES, self.answer, CONTROL_QOS)
+
+        def answer(self, js: JointState) -> None:
+            x = js.position[0]
+            if x > 0.8:
+                self.msg.data = -abs(force)
+            elif x < 0.2:
+                self.msg.data = abs(force)
+            self.pub.publish(self.msg)
 
     return run_nodes([Publisher], sys.argv[:1])
 
@@ -156,7 +167,12 @@ class Operator:
             n: self.node.create_client(Trigger, f"/crane_driver/{n}")
             for n in ("arm", "reset", "emergency_stop")
         }
-        self.nan_pub = None
+        from std_msgs.msg import Float64
+
+        from crane_msgs_py.qos import CONTROL_QOS
+
+        self._nan = Float64(data=math.nan)
+        self.nan_pub = self.node.create_publisher(Float64, "force_command", CONTROL_QOS)
         self.ex = EventsExecutor()
         self.ex.add_node(self.node)
         self._stop = threading.Event()
@@ -180,14 +196,7 @@ class Operator:
         return fut.result().success, fut.result().message
 
     def publish_nan(self) -> None:
-        from std_msgs.msg import Float64
-
-        from crane_msgs_py.qos import CONTROL_QOS
-
-        if self.nan_pub is None:
-            self.nan_pub = self.node.create_publisher(Float64, "force_command", CONTROL_QOS)
-            time.sleep(1.0)  # discovery
-        self.nan_pub.publish(Float64(data=math.nan))
+        self.nan_pub.publish(self._nan)
 
     def close(self) -> None:
         import rclpy
@@ -199,16 +208,29 @@ class Operator:
         rclpy.try_shutdown()
 
 
-def start_controller(kind: str, sign: float, tmp: Path, k: int) -> subprocess.Popen:
-    if kind == "apdsmc":
+def board_stalls(record: Path) -> tuple[int, float, float] | None:
+    """(periods > 20 ms late, seconds recorded, longest gap [ms]) of the board's record."""
+    try:
+        with open(record) as f:
+            t = [float(r["t_mono_s"]) for r in csv.DictReader(f) if r.get("t_mono_s")]
+    except (OSError, ValueError):
+        return None
+    if len(t) < 2:
+        return None
+    gaps = [b - a for a, b in itertools.pairwise(t)]
+    return sum(1 for g in gaps if g > 0.02), t[-1] - t[0], 1e3 * max(gaps)
+
+
+def start_controller(kind: str, k: int, tmp: Path) -> subprocess.Popen:
+    if kind == "apdsmc":  # alternate targets, so every trial starts a move
         argv = [
             str(exe("crane_control", "apdsmc")),
             "--ros-args",
             "-p",
-            f"target_position:={0.6 if sign > 0 else 0.0}",
+            f"target_position:={0.6 if k % 2 else 0.0}",
         ]
     else:
-        argv = [sys.executable, __file__, "--as-publisher", str(10.0 * sign)]
+        argv = [sys.executable, __file__, "--as-publisher", "10.0"]
     log = open(tmp / f"controller-{k}.log", "wb")
     return subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
 
@@ -227,23 +249,22 @@ def main(argv: list[str]) -> int:
     p.add_argument("--trials", type=int, default=8, help="trials per fault (8)")
     p.add_argument(
         "--controller",
-        choices=("auto", "apdsmc", "publisher"),
-        default="auto",
-        help="apdsmc if installed (auto), or the constant-force stand-in",
+        choices=("publisher", "apdsmc"),
+        default="publisher",
+        help="what is killed: a force publisher answering every sample (default), or the "
+        "real apdsmc controller; the other faults always use the publisher",
     )
     p.add_argument("--as-publisher", type=float, help=argparse.SUPPRESS)
     a = p.parse_args(argv)
     if a.as_publisher is not None:
         return run_publisher(a.as_publisher)
     kind = a.controller
-    if kind == "auto":
-        kind = "apdsmc" if controller_available() else "publisher"
     if kind == "apdsmc" and not controller_available():
         sys.exit("error: apdsmc is not installed (crane_control.controller_node missing)")
 
     tmp = Path(tempfile.mkdtemp(prefix="failsafe-"))
     print(
-        f"measure_driver_failsafe: controller={kind}, {a.trials} trials per fault, "
+        f"measure_driver_failsafe: killed controller={kind}, {a.trials} trials per fault, "
         f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID')}, logs in {tmp}"
     )
     board = Board(tmp)
@@ -268,11 +289,19 @@ def main(argv: list[str]) -> int:
     early: dict[str, int] = {f: 0 for f in faults}
     k = 0
     try:
-        for trial in range(a.trials):
-            for fault in faults:
+        ctl: subprocess.Popen | None = None
+        for fault in faults:
+            attempts = 0
+            while len(results[fault]) < a.trials and attempts < 3 * a.trials:
+                attempts += 1
                 k += 1
-                sign = 1.0 if k % 2 else -1.0
-                ctl = start_controller(kind, sign, tmp, k)
+                kill = fault == "kill -9 controller"
+                if ctl is not None and kill and kind == "apdsmc":
+                    os.killpg(ctl.pid, signal.SIGKILL)
+                    ctl.wait()
+                    ctl = None
+                if ctl is None or ctl.poll() is not None:
+                    ctl = start_controller(kind if kill else "publisher", k, tmp)
                 op.call("reset")
                 ok = wait(lambda: op.call("arm")[0], 20.0)
                 moving = ok and wait(
@@ -280,21 +309,17 @@ def main(argv: list[str]) -> int:
                 )
                 if not moving:
                     failures[fault] += 1
-                    print(f"  trial {trial} {fault}: could not arm and move; skipped")
-                    os.killpg(ctl.pid, signal.SIGKILL)
-                    ctl.wait()
+                    print(f"  {fault}: could not arm and move ({op.call('arm')[1]})")
                     continue
-                time.sleep(0.5)  # mid-move
+                time.sleep(0.3)  # mid-move
                 st = board.control("status")
                 if not st["armed"] or st["applied_force"] == 0.0:
                     # The 20 ms command watchdog tripped before the fault: the controller
                     # missed its deadline (a loaded machine). Counted, not measured.
                     early[fault] += 1
-                    os.killpg(ctl.pid, signal.SIGKILL)
-                    ctl.wait()
                     continue
                 t0 = time.monotonic()
-                if fault == "kill -9 controller":
+                if kill:
                     os.killpg(ctl.pid, signal.SIGKILL)
                 elif fault == "nan command":
                     op.publish_nan()
@@ -307,17 +332,20 @@ def main(argv: list[str]) -> int:
                 z = board.zero_after(t0)
                 if fault == "estop button":
                     board.control("estop 0")
-                if ctl.poll() is None:
-                    os.killpg(ctl.pid, signal.SIGKILL)
-                ctl.wait()
+                if kill:
+                    ctl.wait()
+                    ctl = None
                 time.sleep(0.35)  # the board's silence ends, the stream is fresh again
                 if z is None:
                     failures[fault] += 1
-                    print(f"  trial {trial} {fault}: no zero force seen")
+                    print(f"  {fault}: no zero force seen")
                     continue
                 rx, applied = z
                 results[fault].append((1e3 * (rx - t0), 1e3 * (applied - t0)))
-            print(f"  trial {trial + 1}/{a.trials} done")
+            print(f"  {fault}: {len(results[fault])} measured in {attempts} attempts")
+        if ctl is not None:
+            os.killpg(ctl.pid, signal.SIGKILL)
+            ctl.wait()
     finally:
         op.close()
         for proc in (driver,):
@@ -351,6 +379,14 @@ def main(argv: list[str]) -> int:
             f"\n{n_early} trial(s) tripped the command watchdog before the fault was injected: "
             "the controller missed the 20 ms deadline (see the driver log); on a loaded machine "
             "raise command_timeout, or unload it."
+        )
+    stalls = board_stalls(board.record)
+    if stalls:
+        n, span, worst = stalls
+        print(
+            f"\nThe emulated board's own 1 kHz loop stalled > 20 ms {n} times in {span:.0f} s "
+            f"(longest {worst:.0f} ms): this machine's load. A stall starves a sample-driven "
+            "controller, so it also trips the 20 ms command watchdog."
         )
     kills = [v[1] for v in results["kill -9 controller"]]
     if kills:

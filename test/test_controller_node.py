@@ -731,29 +731,43 @@ def test_stale_input_is_reported_and_the_gap_is_not_integrated_on_resume(make_ha
     for k in range(10):
         h.exchange(lockstep_stamp_ns(k, DT), REST)
     assert h.forces[-1] == pytest.approx(9.0)
-    assert not h.node._stale
+    assert not h.node.watchdog.stale
     st, v = h.wait_diag(lambda d, v: v["stale_input"] == "True", "stale input")
     assert st.level == DiagnosticStatus.WARN and "stale input" in st.message
     assert v["stale_episodes"] == "1"
+    assert float(v["last_sample_age_s"]) >= 0.5  # never reported early
     assert h.spin_until(lambda: h.log_lines("stale input"))
     assert len(h.log_lines("stale input")) == 1  # once per episode
     # the plant resumes 2 s later: no wind-up from the gap
     f = h.exchange(lockstep_stamp_ns(2010, DT), REST)
     assert f == pytest.approx(9.0)
-    assert not h.node._stale
+    assert not h.node.watchdog.stale
     assert h.exchange(lockstep_stamp_ns(2011, DT), REST) == pytest.approx(10.0)
     assert h.node.loop.counters.gaps == 1
     assert h.spin_until(lambda: h.log_lines("resumed"))
-    _, v = h.wait_diag(lambda d, v: v["gaps_not_integrated"] == "1", "the gap counted")
+    # ... and stops again: the watchdog was re-armed by the resumed samples
+    n = len(h.diags)
+    _, v = h.wait_diag(lambda d, v: v["stale_episodes"] == "2", "a second episode", since=n)
+    assert float(v["last_sample_age_s"]) >= 0.5
+    assert v["gaps_not_integrated"] == "1"
 
 
-def test_stale_timeout_defaults_to_10_ms_and_is_live(make_harness):
+def test_steady_samples_are_never_stale_and_a_live_stale_timeout_applies(make_harness):
     h = make_harness(default_law="pd")
-    assert h.get("stale_timeout") == 0.01
-    assert h.node._stale_timer.timer_period_ns == 10 * MS
-    (res,) = h.set(double("stale_timeout", 0.05))
+    assert h.get("stale_timeout") == 0.01 and h.node.watchdog.timeout == 0.01
+    (res,) = h.set(double("stale_timeout", 0.5))
     assert res.successful, res.reason
-    assert h.node._stale_timer.timer_period_ns == 50 * MS
+    assert h.node.watchdog.timeout == 0.5
+    # a sample every ~20 ms for 2 s: four timeouts long, so the watchdog's lazy re-arming
+    # (at half the timeout) must keep it quiet
+    k, t_end = 0, time.monotonic() + 2.0
+    while time.monotonic() < t_end:
+        h.exchange(lockstep_stamp_ns(k, 0.02), REST)
+        k += 1
+        h.spin_for(0.02)
+    assert h.node.stale_episodes == 0, h.log_lines("stale input")
+    _, v = h.wait_diag(lambda d, v: v["stale_input"] == "True", "stale input after the stop")
+    assert float(v["last_sample_age_s"]) >= 0.5 and v["stale_episodes"] == "1"
 
 
 def test_diagnostics_report_rate_counts_and_state_at_about_1_hz(make_harness):

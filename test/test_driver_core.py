@@ -566,3 +566,14 @@ def test_a_new_max_force_applies_on_the_next_output():
     assert rig.run(0.002, 30.0)[-1] == 30.0
     rig.core.set_config(rig.core.config.with_(max_force=12.0))
     assert rig.run(0.001, 30.0)[-1] == 12.0
+
+
+def test_longest_command_and_frame_intervals_are_reported_and_restart_per_report():
+    rig = Rig()
+    rig.run(0.01, 1.0)
+    rig.t += 0.007  # a 7 ms hole in both streams (8 ms between the samples around it)
+    rig.run(0.003, 1.0)
+    cmd_gap, frame_gap = rig.core.take_gaps()
+    assert cmd_gap == pytest.approx(0.008) and frame_gap == pytest.approx(0.008)
+    rig.run(0.005, 1.0)
+    assert rig.core.take_gaps() == pytest.approx((0.001, 0.001))

@@ -377,7 +377,7 @@ FAULTS = {
     # name: (trigger, clear before reset, extra driver params, reset refused while present)
     "command_timeout": (_set("force", None), _set("force", 3.0), (), False),
     "non_finite_command": (lambda r: r.h.publish(math.nan), None, (), False),
-    "device_timeout": (lambda r: r.tb.control("silence 1.5"), None, (), True),
+    "device_timeout": (lambda r: r.tb.control("silence 4.0"), None, (), True),
     "emergency_stop": (
         lambda r: r.tb.control("estop 1"), lambda r: r.tb.control("estop 0"), (), True
     ),
@@ -431,7 +431,7 @@ def test_every_fault_ends_in_zero_force_and_a_latched_reported_fault(rig, fault)
         assert not ok and "cannot reset" in msg
     if clear:
         clear(r)
-    assert wait_for(lambda: r.h.call("reset")[0], 5.0, 0.1), r.h.call("reset")[1]
+    assert wait_for(lambda: r.h.call("reset")[0], 8.0, 0.1), r.h.call("reset")[1]
     assert r.applied() == 0.0  # reset never re-arms
     assert r.h.fresh_diag()["mode"] == "disarmed"
     time.sleep(0.1)
@@ -535,9 +535,15 @@ def _apdsmc_unavailable() -> str:
 @pytest.mark.slow
 @pytest.mark.skipif(bool(_apdsmc_unavailable()), reason=_apdsmc_unavailable() or "available")
 def test_apdsmc_through_driver_and_emulator_brings_the_trolley_to_0_6_m(rig, start_node):
-    # Watchdogs at 0.2 s: a 150 ms stall of this machine must not end the run.
-    r = rig(driver=("-p", "command_timeout:=0.2", "-p", "device_timeout:=0.2"))
-    ctl = start_node("crane_control", "apdsmc")
+    # Watchdogs at 0.5 s (as in every test here): a stall of this loaded machine must not
+    # end the run (0.2 s tripped once, at a 201 ms command gap). And the controller
+    # integrates gaps up to 0.5 s (its default skips gaps over 20 ms): a stall then no
+    # longer drops a piece of the integral of theta, whose loss moves the final position
+    # (x settles at p_d + gamma * integral of theta). The driver's stamps come from the
+    # board's clock, so the gap's dt is exact. Measured here: 0.597-0.632 m with the
+    # default max_gap, 0.608-0.610 m with 0.2 s, on a loaded 2-core machine.
+    r = rig()
+    ctl = start_node("crane_control", "apdsmc", "-p", "max_gap:=0.5")
     assert wait_for(lambda: r.tb.status()["commands"] > 0, 20.0)
     n = r.h.n_samples
     ok = wait_for(lambda: r.h.n_samples > n + 100, 20.0)

@@ -11,6 +11,9 @@ PURE_MODULES = [
     "crane_msgs_py.topics",
     "crane_sim.model",
     "crane_sim.plant",
+    "crane_sim.testbed_protocol",
+    "crane_sim.testbed_device",
+    "crane_sim.fake_testbed",
     "crane_control.laws",
     "crane_control.laws.common",
     "crane_control.laws.apdsmc",
@@ -24,6 +27,7 @@ PURE_MODULES = [
     "crane_control.csvlog",
     "crane_control.batch",
     "crane_control.report",
+    "crane_control.driver_core",
 ]
 FORBIDDEN = ("rclpy", "sensor_msgs", "std_msgs", "rcl_interfaces", "diagnostic_msgs")
 

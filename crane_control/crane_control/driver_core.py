@@ -402,6 +402,7 @@ class DriverCore:
         self._vx = FilteredDerivative(config.velocity_cutoff_hz)
         self._vth = FilteredDerivative(config.velocity_cutoff_hz)
         self.sample: Sample | None = None
+        self.last_state: DeviceState | None = None  # raw, for calibration readouts
         self.status = Status(0)  # of the last device frame
         self.last_frame_time: float | None = None  # [s] host time of the last device frame
         self.last_command_time: float | None = None  # [s] of the last finite force_command
@@ -412,6 +413,8 @@ class DriverCore:
         self._arm_request_time: float | None = None
         self._zero_request = False
         self.events: list[str] = []  # for the node's log; it drains the list
+        self.command_gap_max = 0.0  # [s] longest force_command interval since take_gaps()
+        self.frame_gap_max = 0.0  # [s] longest device frame interval since take_gaps()
         self.start_time = now
 
     # --- configuration ------------------------------------------------------------------
@@ -468,6 +471,9 @@ class DriverCore:
             c.force_sign * st.applied_force,
         )
         self.sample = s
+        self.last_state = st
+        if self.last_frame_time is not None:
+            self.frame_gap_max = max(self.frame_gap_max, now - self.last_frame_time)
         self.last_frame_time = now
         self.counters.frames += 1
         status = Status(st.status)
@@ -506,6 +512,8 @@ class DriverCore:
                 self._latch(Fault.NON_FINITE_COMMAND, now, f"force_command was {force!r}")
             return
         self.command = float(force)
+        if self.last_command_time is not None:
+            self.command_gap_max = max(self.command_gap_max, now - self.last_command_time)
         self.last_command_time = now
         self.counters.commands += 1
 
@@ -675,6 +683,13 @@ class DriverCore:
 
     def fault_names(self) -> str:
         return ", ".join(f.value for f in self.faults) or "none"
+
+    def take_gaps(self) -> tuple[float, float]:
+        """(longest force_command interval, longest device frame interval) [s] since the
+        last call: how close the loop runs to ``command_timeout`` and ``device_timeout``."""
+        gaps = (self.command_gap_max, self.frame_gap_max)
+        self.command_gap_max = self.frame_gap_max = 0.0
+        return gaps
 
     def drain_events(self) -> list[str]:
         ev, self.events = self.events, []

@@ -401,9 +401,10 @@ class DriverNode(Node):
             core = self._core
             cc, lc = core.counters, self._receiver.counters
             mode, faults = core.mode, list(core.faults.values())
-            status, sample = core.status, core.sample
+            status, sample, raw = core.status, core.sample, core.last_state
             last_frame, out = core.last_frame_time, core.out
             t0, frames0, cmds0 = self._diag_prev
+            cmd_gap, frame_gap = core.take_gaps()
             self._diag_prev = (now, cc.frames, cc.commands)
             values = {
                 "mode": mode.value,
@@ -412,6 +413,8 @@ class DriverNode(Node):
                 "device_status": ", ".join(b.name for b in Status if b in status) or "none",
                 "loop_rate_hz": f"{(cc.frames - frames0) / max(now - t0, 1e-9):.1f}",
                 "command_rate_hz": f"{(cc.commands - cmds0) / max(now - t0, 1e-9):.1f}",
+                "command_gap_max_ms": f"{1e3 * cmd_gap:.1f}",
+                "frame_gap_max_ms": f"{1e3 * frame_gap:.1f}",
                 "device_frame_age_ms": "none"
                 if last_frame is None
                 else f"{1e3 * (now - last_frame):.1f}",
@@ -419,6 +422,8 @@ class DriverNode(Node):
                 "applied_force_n": "none" if sample is None else f"{sample.force:.3f}",
                 "x_m": "none" if sample is None else f"{sample.x:.5f}",
                 "theta_rad": "none" if sample is None else f"{sample.theta:.5f}",
+                "trolley_counts": "none" if raw is None else raw.trolley_counts,
+                "swing_counts": "none" if raw is None else raw.swing_counts,
                 "bad_checksums": lc.bad_checksum,
                 "bad_headers": lc.bad_header,
                 "bad_versions": lc.bad_version,
