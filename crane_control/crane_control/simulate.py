@@ -8,6 +8,7 @@ lock-step ROS run reproduces these numbers (the node tests check that to 1e-12).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -89,21 +90,33 @@ def simulate(
     plant = plant if plant is not None else CraneParams()
     n = round(duration / dt)
     loop = ControlLoop(law, target=target, max_force=max_force, catch_law_errors=False)
-    xs = np.empty((n + 1, 6))
     labels = law.labels
-    rec = np.full((n + 1, len(labels)), np.nan)
+    nan_rec = (math.nan,) * len(labels)
+    # Lists of tuples, converted once at the end: a numpy row assignment per step costs
+    # more than the law update (this loop is the offline real-time factor of scripts/bench).
+    rows: list[tuple[float, ...]] = []
+    recs: list[tuple[float, ...]] = []
+    add_row, add_rec = rows.append, recs.append
+    stamp0_ns = lockstep_stamp_ns(0, dt, t0)
+    dt_ns = lockstep_stamp_ns(1, dt, t0) - stamp0_ns
+    step = loop.step
     s = start
     for k in range(n + 1):
         if before_step is not None:
             before_step(k, loop)
-        r = loop.step(s, lockstep_stamp_ns(k, dt, t0))
-        f, f_raw = (r.force, r.force_raw) if r is not None else (0.0, 0.0)
-        xs[k] = (s.x, s.x_dot, s.theta, s.theta_dot, f, f_raw)
-        if loop.law.labels == labels:
-            rec[k] = loop.law.record()
+        r = step(s, stamp0_ns + k * dt_ns)
+        if r is None:
+            f = f_raw = 0.0
+        else:
+            f, f_raw = r.force, r.force_raw
+        add_row((s.x, s.x_dot, s.theta, s.theta_dot, f, f_raw))
+        cur = loop.law
+        add_rec(cur.record() if cur.labels == labels else nan_rec)
         if k < n:
             f_d = payload_force(k * dt) if payload_force is not None else 0.0
             s = rk4_step(s, f, dt, plant, f_d)
+    xs = np.array(rows, dtype=float)
+    rec = np.array(recs, dtype=float).reshape(n + 1, len(labels))
     return Trajectory(
         t=np.arange(n + 1) * dt,
         x=xs[:, 0],
