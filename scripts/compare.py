@@ -12,7 +12,13 @@ from the parameter files in ``params/`` (testbed.yaml, table1.yaml and the case 
 same files the ROS nodes load, so the two cannot drift apart. Table I gains are never changed
 between cases; the laws keep the nominal plant while the simulated plant changes.
 
-``--ros`` (the same runs through the real nodes in lock-step) is not implemented yet.
+``--ros`` runs the same laws and cases through the real nodes instead: for each one,
+``scripts/experiment.py --lockstep`` (simulator, controller and logger as three processes,
+the simulator waiting for each force), then the metrics of the logged CSV. It also runs the
+pure model and reports the largest difference of any metric and of the trajectories: the two
+paths must agree (lock-step makes the ROS run load-independent), and the command exits 1 if
+they differ by more than 1e-9. Each ROS run takes the run length at ~2 kHz plus a few
+seconds of start-up.
 """
 
 from __future__ import annotations
@@ -134,7 +140,7 @@ def write_csv(rows, path: Path) -> None:
 
 def write_markdown(rows, path: Path, command: str) -> None:
     lines = [
-        "# Law comparison on the pure model (Table I gains)",
+        "# Law comparison (Table I gains; the command says whether through ROS nodes)",
         "",
         f"Command: `{command}`. Metric definitions: `crane_control/crane_control/metrics.py`"
         " (n/a: undefined, e.g. never settled in the 2 % band, or never stopped).",
@@ -184,6 +190,85 @@ def plot_case(case: str, trajs: dict, path: Path) -> None:
     plt.close(fig)
 
 
+ROS_TOLERANCE = 1e-9
+"""Largest accepted difference between a lock-step ROS run and the pure model."""
+
+
+class _LoggedRun:
+    """A logged lock-step run with the fields plot_case and the metrics read."""
+
+    def __init__(self, df, target: float) -> None:
+        self.t = df["time_s"].to_numpy(float)
+        self.x = df["x_m"].to_numpy(float)
+        self.x_dot = df["x_dot_mps"].to_numpy(float)
+        self.theta = df["theta_rad"].to_numpy(float)
+        self.force = df["force_n"].to_numpy(float)
+        self.target = target
+
+
+def run_all_ros(laws, cases, duration: float, dt: float, out: Path):
+    """The runs of :func:`run_all` through the ROS nodes in lock-step (one run folder each
+    under ``out/ros``). The logger keeps steps with time_s < its duration, so one extra
+    step makes the log hold the same n + 1 samples as the pure run."""
+    import subprocess
+
+    import pandas as pd
+
+    if abs(dt - 1e-3) > 1e-12:
+        raise SystemExit("scripts/compare --ros: the simulator node runs at 1 kHz; use --dt 0.001")
+    trajs: dict[str, dict] = {}
+    rows = []
+    for case in cases:
+        _, _, _, target = load_case(case)
+        trajs[case] = {}
+        for name in laws:
+            run = out / "ros" / f"{case}-{name}"
+            argv = [
+                sys.executable,
+                str(ROOT / "scripts" / "experiment.py"),
+                "--lockstep",
+                "--quiet",
+                "--law",
+                name,
+                "--case",
+                case,
+                "--duration",
+                repr(duration + dt),
+                "--out",
+                str(run),
+            ]
+            t0 = time.perf_counter()
+            r = subprocess.run(argv, capture_output=True, text=True, stdin=subprocess.DEVNULL)
+            if r.returncode != 0:
+                print(r.stdout[-3000:], r.stderr[-3000:], file=sys.stderr)
+                raise SystemExit(f"scripts/compare --ros: {case}/{name} failed")
+            tr = _LoggedRun(pd.read_csv(run / "log.csv"), target)
+            print(f"  ros {case:14s} {name:7s} {time.perf_counter() - t0:5.1f} s", flush=True)
+            trajs[case][name] = tr
+            rows.append({"case": case, "law": name, **metrics_of_trajectory(tr)})
+    return trajs, rows
+
+
+def ros_differences(pure_trajs, pure_rows, ros_trajs, ros_rows) -> dict[str, float]:
+    """Largest |ROS - pure| of the metrics and of x, theta, F over all runs."""
+    worst = {"metrics": 0.0, "x_m": 0.0, "theta_rad": 0.0, "force_n": 0.0}
+    for a, b in zip(pure_rows, ros_rows, strict=True):
+        for k in METRIC_KEYS:
+            va, vb = a[k], b[k]
+            if math.isnan(va) and math.isnan(vb):
+                continue
+            worst["metrics"] = max(worst["metrics"], abs(va - vb))
+    for case, by_law in pure_trajs.items():
+        for name, p in by_law.items():
+            q = ros_trajs[case][name]
+            if len(q.x) != len(p.x):
+                return {**worst, "length_mismatch": float(abs(len(q.x) - len(p.x)))}
+            worst["x_m"] = max(worst["x_m"], float(abs(q.x - p.x).max()))
+            worst["theta_rad"] = max(worst["theta_rad"], float(abs(q.theta - p.theta).max()))
+            worst["force_n"] = max(worst["force_n"], float(abs(q.force - p.force).max()))
+    return worst
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="scripts/compare", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, help="output folder (default runs/compare-<date-time>)")
@@ -192,11 +277,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--laws", default=",".join(LAW_ORDER), help="comma-separated laws")
     ap.add_argument("--cases", default=",".join(CASES), help="comma-separated cases")
     ap.add_argument("--no-plots", action="store_true", help="skip the figures")
-    ap.add_argument("--ros", action="store_true", help="through the ROS nodes (not yet)")
+    ap.add_argument("--ros", action="store_true", help="through the ROS nodes in lock-step (slow)")
     args = ap.parse_args(argv)
-    if args.ros:
-        print("scripts/compare --ros: not implemented yet", file=sys.stderr)
-        return 2
     laws = [s for s in args.laws.split(",") if s]
     cases = [s for s in args.cases.split(",") if s]
     bad = [s for s in laws if s not in LAWS] + [s for s in cases if s not in CASES]
@@ -215,6 +297,11 @@ def main(argv: list[str] | None = None) -> int:
 
     t0 = time.perf_counter()
     trajs, rows = run_all(laws, cases, args.duration, args.dt)
+    diff = None
+    if args.ros:
+        pure_trajs, pure_rows = trajs, rows
+        trajs, rows = run_all_ros(laws, cases, args.duration, args.dt, out)
+        diff = ros_differences(pure_trajs, pure_rows, trajs, rows)
     elapsed = time.perf_counter() - t0
     command = "scripts/compare " + " ".join(argv if argv is not None else sys.argv[1:])
     write_csv(rows, out / "metrics.csv")
@@ -224,6 +311,14 @@ def main(argv: list[str] | None = None) -> int:
             plot_case(case, trajs[case], out / f"compare-{case}.png")
     print((out / "metrics.md").read_text())
     print(f"{len(rows)} runs of {args.duration:g} s in {elapsed:.1f} s; wrote {out}")
+    if diff is not None:
+        ok = all(v <= ROS_TOLERANCE for v in diff.values()) and "length_mismatch" not in diff
+        print(
+            "ROS lock-step vs pure model, largest difference: "
+            + ", ".join(f"{k} {v:.3g}" for k, v in diff.items())
+            + (" -- the same numbers" if ok else f" -- MORE than {ROS_TOLERANCE:g}")
+        )
+        return 0 if ok else 1
     return 0
 
 

@@ -85,8 +85,30 @@ def test_compare_writes_csv_markdown_and_one_figure_per_case(tmp_path):
     assert again.returncode == 2 and "exists" in again.stderr
 
 
-def test_compare_ros_is_not_implemented_yet():
+@pytest.mark.ros
+@pytest.mark.slow
+def test_compare_through_the_ros_nodes_gives_the_same_numbers_as_the_pure_model(tmp_path):
+    # Case 3 needs the push (8-9 s) inside the run: 10 s of APD-SMC, three processes.
     r = subprocess.run(
-        [sys.executable, SCRIPT, "--ros"], capture_output=True, text=True, timeout=60
+        [
+            sys.executable,
+            SCRIPT,
+            "--ros",
+            "--laws",
+            "apdsmc",
+            "--cases",
+            "disturbance",
+            "--duration",
+            "10",
+            "--no-plots",
+            "--out",
+            str(tmp_path / "cmp"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=170,
+        stdin=subprocess.DEVNULL,
     )
-    assert r.returncode == 2 and "not implemented yet" in r.stderr
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    assert "the same numbers" in r.stdout
+    assert (tmp_path / "cmp" / "ros" / "disturbance-apdsmc" / "log.csv").is_file()
