@@ -1,24 +1,36 @@
-"""The middleware floor: a minimal two-process rclpy ping-pong at 1 kHz.
+"""The middleware floor: a minimal rclpy ping-pong at 1 kHz, run the way the suite runs.
 
-Same message types, QoS and executor as the suite (JointState out, Float64 back,
-reliable/keep-last-10, EventsExecutor), with no model, no law and no logging: what rclpy
-costs by itself on this machine. ``scripts/bench`` runs it and compares the suite to it.
+Same message types, QoS, executor, spin loop and pacing as the suite, with no model, no
+law and no logging: what rclpy costs by itself on this machine. ``scripts/bench`` runs it
+and compares the suite to it.
 
-    python bench_floor.py ping --duration 60 --json out.json   # starts the echo itself
+- ``ping`` plays the plant: a steady-clock timer paced exactly like the simulator's
+  realtime mode (:class:`crane_sim.plant.SampleClock`, ``DEFAULT_TICKS_PER_STEP`` ticks per
+  step, the same catch-up), one ``JointState`` per step built by the simulator's
+  ``JointStateWriter`` on ``CONTROL_QOS``; it times the answers with the simulator's own
+  :class:`crane_sim.plant.AnswerTiming`, so the figures mean exactly what the suite's do.
+- ``echo`` plays the controller: every ``JointState`` (deserialised by rclpy, as the
+  controller's is) is answered with one ``Float64``.
+- Both run through :func:`crane_msgs_py.runtime.run_nodes` (EventsExecutor, the suite's
+  spin loop and signal handling). ``inprocess`` runs both nodes on one executor.
+
+``ping`` prints ``FLOOR_START`` when it publishes its first sample and, when stopped with
+SIGINT/SIGTERM (or after ``--duration`` seconds of samples), one line
+``FLOOR_TIMING {json}`` with the fields of the simulator's ``LOOP_TIMING`` line.
+
+    python bench_floor.py echo &                       # one process each, as scripts/bench does
+    python bench_floor.py ping --duration 60
+    python bench_floor.py inprocess --duration 60      # both on one executor
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import os
-import subprocess
 import sys
 import time
-from collections import deque
 
-import rclpy
-import rclpy.task
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
@@ -26,14 +38,12 @@ from std_msgs.msg import Float64
 from crane_msgs_py import topics
 from crane_msgs_py.convert import JointStateWriter
 from crane_msgs_py.qos import CONTROL_QOS
-from crane_msgs_py.runtime import make_executor
+from crane_msgs_py.runtime import run_nodes
+from crane_sim.plant import AnswerTiming, SampleClock
+from crane_sim.sim_node import CATCH_UP_STEPS_PER_TICK, DEFAULT_TICKS_PER_STEP
 
-
-def cpu_seconds(pid: int) -> float:
-    """user + system CPU time of a process [s] from /proc."""
-    with open(f"/proc/{pid}/stat") as f:
-        fields = f.read().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+SETTLE_S = 0.25
+"""After both directions matched, wait this long before the first sample (as lock-step)."""
 
 
 class Echo(Node):
@@ -51,137 +61,86 @@ class Echo(Node):
 
 
 class Ping(Node):
-    """Publishes JointState on a 1 kHz wall-clock schedule and times each answer."""
+    """A plant without a model: publishes on the simulator's schedule, times the answers."""
 
-    def __init__(self, period_s: float, n: int) -> None:
+    def __init__(
+        self,
+        rate: float = 1000.0,
+        ticks_per_step: int = DEFAULT_TICKS_PER_STEP,
+        duration: float = 0.0,
+    ) -> None:
         super().__init__("bench_ping")
-        self.pub = self.create_publisher(JointState, topics.JOINT_STATES, CONTROL_QOS)
-        self.create_subscription(Float64, topics.FORCE_COMMAND, self.on_force, CONTROL_QOS)
-        self.w = JointStateWriter()
-        self.period_ns = round(period_s * 1e9)
-        self.n = n
-        self.k = 0
-        self.sent: deque[int] = deque()
-        self.rtt_ns: list[int] = []
-        self.missed = 0
-        self.start_ns = 0
-        self.timer = self.create_timer(
-            period_s / int(os.environ.get("BENCH_TIMER_DIV", "4")), self.tick
-        )
         self.finished = False
+        self._rate = rate
+        self._ticks = ticks_per_step
+        self._limit = round(duration * rate)  # samples; 0 = until stopped
+        self._pub = self.create_publisher(JointState, topics.JOINT_STATES, CONTROL_QOS)
+        self._sub = self.create_subscription(
+            Float64, topics.FORCE_COMMAND, self._on_force, CONTROL_QOS
+        )
+        self._writer = JointStateWriter()
+        self._clock = SampleClock(rate, round(0.25 * rate), CATCH_UP_STEPS_PER_TICK)
+        self.timing = AnswerTiming()
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._matched_since: float | None = None
+        self._poll = self.create_timer(0.01, self._wait_for_peer, clock=self._steady)
+        self._tick_timer = None
 
-    def tick(self) -> None:
+    def _wait_for_peer(self) -> None:
+        matched = (
+            self._pub.get_subscription_count() >= 1 and self._sub.get_publisher_count() >= 1
+        )
+        now = time.monotonic()
+        if not matched:
+            self._matched_since = None
+            return
+        if self._matched_since is None:
+            self._matched_since = now
+            return
+        if now - self._matched_since < SETTLE_S:
+            return
+        self._poll.cancel()
+        self.destroy_timer(self._poll)
+        print("FLOOR_START", flush=True)
+        self._tick_timer = self.create_timer(
+            1.0 / (self._rate * self._ticks), self._tick, clock=self._steady
+        )
+
+    def _tick(self) -> None:
+        # The simulator's _tick and _publish_sample, minus the plant step.
         now = time.monotonic_ns()
-        if self.start_ns == 0:
-            if self.count_subscribers(topics.JOINT_STATES) == 0:
-                return
-            self.start_ns = now + 200_000_000  # let discovery settle
-        if self.k >= self.n:
+        clock = self._clock
+        if not clock.started:
+            clock.start(now, time.time_ns())
+        timing = self.timing
+        for _ in range(clock.due(now)):
+            late = now - clock.deadline_ns()
+            stamp = clock.take()
+            self._pub.publish(self._writer.write(stamp, float(clock.n), 0.0, 0.0, 0.0, 0.0))
+            timing.published(time.monotonic_ns(), late)
+        if self._limit and timing.samples >= self._limit:
             self.finished = True
-            return
-        if now < self.start_ns + self.k * self.period_ns:
-            return
-        if self.sent:  # the previous sample is still unanswered at the next period
-            self.missed += 1
-        self.sent.append(now)
-        self.pub.publish(self.w.write(now, float(self.k), 0.0, 0.0, 0.0, 0.0))
-        self.k += 1
 
-    def on_force(self, _m: Float64) -> None:
-        if self.sent:
-            self.rtt_ns.append(time.monotonic_ns() - self.sent.popleft())
+    def _on_force(self, _m: Float64) -> None:
+        self.timing.answered(time.monotonic_ns())
+
+    def on_shutdown(self) -> None:
+        print("FLOOR_TIMING " + json.dumps(self.timing.summary()), flush=True)
 
 
-def percentile(xs: list[float], q: float) -> float:
-    if not xs:
-        return float("nan")
-    s = sorted(xs)
-    return s[min(len(s) - 1, round(q / 100 * (len(s) - 1)))]
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("role", choices=("ping", "echo", "inprocess"))
+    p.add_argument("--duration", type=float, default=0.0, help="[s] of samples; 0: until stopped")
+    p.add_argument("--rate", type=float, default=1000.0, help="[Hz] (1000)")
+    p.add_argument("--ticks-per-step", type=int, default=DEFAULT_TICKS_PER_STEP)
+    a, ros_args = p.parse_known_args(argv)
 
+    def ping() -> Ping:
+        return Ping(a.rate, a.ticks_per_step, a.duration)
 
-def run_ping(duration: float, executor: str) -> dict[str, float]:
-    echo = subprocess.Popen(
-        [sys.executable, __file__, "echo", "--executor", executor], start_new_session=True
-    )
-    try:
-        rclpy.init()
-        node = Ping(1e-3, round(duration * 1000))
-        ex = make_executor(executor)
-        ex.add_node(node)
-        c0_self, c0_echo = cpu_seconds(os.getpid()), cpu_seconds(echo.pid)
-        t0 = time.monotonic()
-        deadline = t0 + duration + 30.0
-        mode = os.environ.get("BENCH_SPIN", "once")
-        fut = rclpy.task.Future()
-        while not node.finished and time.monotonic() < deadline:
-            if mode == "once":
-                ex.spin_once(timeout_sec=0.01)
-            else:
-                ex.spin_until_future_complete(fut, timeout_sec=0.1)
-        t1 = time.monotonic()
-        cpu_ping = (cpu_seconds(os.getpid()) - c0_self) / (t1 - t0) * 100
-        cpu_echo = (cpu_seconds(echo.pid) - c0_echo) / (t1 - t0) * 100
-        end = time.monotonic() + 0.2
-        while time.monotonic() < end:
-            ex.spin_once(timeout_sec=0.01)
-        rtt_us = [r / 1000 for r in node.rtt_ns]
-        res = {
-            "samples": node.k,
-            "answered": len(rtt_us),
-            "rtt_p50_us": percentile(rtt_us, 50),
-            "rtt_p99_us": percentile(rtt_us, 99),
-            "missed_pct": 100.0 * node.missed / max(1, node.k),
-            "cpu_pct_ping": cpu_ping,
-            "cpu_pct_echo": cpu_echo,
-        }
-        node.destroy_node()
-        rclpy.try_shutdown()
-        return res
-    finally:
-        echo.terminate()
-        try:
-            echo.wait(5)
-        except subprocess.TimeoutExpired:
-            echo.kill()
-
-
-def run_echo(executor: str) -> None:
-    import signal
-
-    rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    stop = []
-    signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
-    signal.signal(signal.SIGINT, lambda *_: stop.append(1))
-    node = Echo()
-    ex = make_executor(executor)
-    ex.add_node(node)
-    mode = os.environ.get("BENCH_SPIN", "once")
-    fut = rclpy.task.Future()
-    while not stop:
-        if mode == "once":
-            ex.spin_once(timeout_sec=0.05)
-        else:
-            ex.spin_until_future_complete(fut, timeout_sec=0.1)
-    node.destroy_node()
-    rclpy.try_shutdown()
-
-
-def main() -> int:
-    p = argparse.ArgumentParser()
-    p.add_argument("role", choices=("ping", "echo"))
-    p.add_argument("--duration", type=float, default=10.0)
-    p.add_argument("--executor", default="events")
-    p.add_argument("--json", type=str)
-    a = p.parse_args()
-    if a.role == "echo":
-        run_echo(a.executor)
-        return 0
-    res = run_ping(a.duration, a.executor)
-    print(json.dumps(res, indent=2))
-    if a.json:
-        with open(a.json, "w") as f:
-            json.dump(res, f, indent=2)
-    return 0
+    factories = {"ping": [ping], "echo": [Echo], "inprocess": [Echo, ping]}[a.role]
+    return run_nodes(factories, [sys.argv[0], *ros_args])
 
 
 if __name__ == "__main__":

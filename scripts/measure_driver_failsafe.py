@@ -25,6 +25,7 @@ import itertools
 import json
 import math
 import os
+import re
 import signal
 import socket
 import statistics
@@ -283,6 +284,11 @@ def main(argv: list[str]) -> int:
         start_new_session=True,
     )
     op = Operator()
+
+    def dlog_text() -> str:
+        dlog.flush()
+        return (tmp / "driver.log").read_text(errors="replace")
+
     faults = ("kill -9 controller", "nan command", "estop service", "board silent", "estop button")
     results: dict[str, list[tuple[float, float]]] = {f: [] for f in faults}
     failures: dict[str, int] = {f: 0 for f in faults}
@@ -379,6 +385,16 @@ def main(argv: list[str]) -> int:
             f"\n{n_early} trial(s) tripped the command watchdog before the fault was injected: "
             "the controller missed the 20 ms deadline (see the driver log); on a loaded machine "
             "raise command_timeout, or unload it."
+        )
+    ages = sorted(
+        int(m)
+        for m in re.findall(r"FAULT command_timeout: no force_command \((\d+) ms", dlog_text())
+    )
+    if ages:
+        print(
+            f"\nThe driver detected {len(ages)} command timeouts (the spurious ones included) at "
+            f"a command age of {ages[len(ages) // 2]} ms median, {ages[int(0.9 * len(ages))]} ms "
+            f"p90, {ages[-1]} ms max (20 ms + one board period when its thread is not starved)."
         )
     stalls = board_stalls(board.record)
     if stalls:

@@ -1,22 +1,43 @@
 """Soak: simulator + controller + logger in real time for a long run, watched for leaks.
 
     scripts/soak --duration 600          # the 10-minute soak of issue 8 (row 18)
-    scripts/soak --duration 20 --json f  # the short version CI runs
+    scripts/soak --duration 20 --json f  # the short version the tests run
 
-Every ``--sample`` seconds it reads each process's resident memory (/proc/PID/status)
-and the rows the logger has written so far; at the end it compares rows logged with the
-samples the simulator published and the records the controller numbered, and prints
-memory growth and the rate in the first and the last window (drift). Exit status 1 when
-a bound is broken: memory growth over ``--max-growth-mb`` after the warm-up, a lost
-record, or a rate drift over 1 %.
+The three nodes run as separate processes, as ``ros2 run`` starts them (APD-SMC, Table I
+gains, the testbed's plant, realtime at 1 kHz). The logger and the controller start
+first; the simulator starts once both are on the graph, so the logger sees the
+controller's first record. Every ``--sample`` seconds the script reads each process's
+resident memory (/proc/PID/status) and the rows the logger has written so far; a small
+rclpy node in this process listens to ``/diagnostics`` (rates, overruns, stale input).
+
+At the end it stops the simulator first, waits until the controller's own count of
+control steps (``commands`` on /diagnostics) stops changing, then stops the controller
+and the logger, so the logger has every record. It prints, and checks:
+
+* exit status 0 of every node (SIGINT, as ``ros2 launch`` stops them);
+* records the controller published (its ``commands``) = rows the logger wrote, the
+  logger's first ``seq`` is 0 and ``lost_records`` is 0: nothing lost;
+* resident memory of each node grows by less than ``--max-growth-mb`` after the warm-up;
+* the logged rate in the second half after the warm-up differs from the first half by
+  less than ``--max-drift-pct`` (a VM that pauses 150 ms now and then makes a short run's
+  figure noisy; the short test run turns this check off and asserts the rest).
+
+It also prints the samples the simulator published against the rows logged (steps the
+controller never answered: at start-up before it matched the simulator, or samples it
+lost on a loaded machine) and the simulator's round-trip figures. Exit status 1 when a
+check fails, 2 for bad options.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
 import re
+import statistics
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -24,12 +45,37 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from experiment import PARAMS, ROOT, Proc, exe
 
+GRAPH_TIMEOUT_S = 60.0
+"""Longest wait for the logger and the controller to appear on the graph [s]."""
+
+GRAPH_SETTLE_S = 1.0
+"""After both appeared, this long more before the simulator starts [s]: our node seeing
+them does not prove they have matched each other yet."""
+
+SETTLE_TIMEOUT_S = 10.0
+"""Longest wait for the controller's count to settle after the simulator stopped [s]."""
+
+STATUS_NAMES = {
+    "sim": "crane_sim: plant",
+    "controller": "crane_controller: control loop",
+    "logger": "crane_logger: csv log",
+}
+"""The DiagnosticStatus name of each node."""
+
+
+class _SoakError(Exception):
+    """The run cannot go on: the message says why."""
+
 
 def rss_kb(pid: int) -> int:
-    with open(f"/proc/{pid}/status") as f:
-        for line in f:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1])
+    """Resident memory of a process [kB] (0 once it is gone)."""
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            for line in f:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1])
+    except OSError:
+        pass
     return 0
 
 
@@ -49,17 +95,162 @@ def count_lines(path: Path, state: dict) -> int:
     return max(0, state.get("lines", 0) - 1)  # minus the header
 
 
-def main(argv: list[str]) -> int:
+class Monitor:
+    """An rclpy node in this process, spun in a thread: the graph and ``/diagnostics``.
+
+    It subscribes to ``/diagnostics`` only (about 3 messages a second), so it adds no
+    load to the 1 kHz loop.
+    """
+
+    def __init__(self) -> None:
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.context import Context
+        from rclpy.signals import SignalHandlerOptions
+
+        from crane_msgs_py.qos import DIAGNOSTICS_QOS
+        from crane_msgs_py.runtime import make_executor
+        from crane_msgs_py.topics import DIAGNOSTICS
+
+        self._ctx = Context()
+        rclpy.init(context=self._ctx, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node("crane_soak_monitor", context=self._ctx)
+        self._lock = threading.Lock()
+        self.statuses: dict[str, list[tuple[float, int, str, dict[str, str]]]] = {
+            k: [] for k in STATUS_NAMES
+        }
+        by_name = {v: k for k, v in STATUS_NAMES.items()}
+
+        def on_diag(msg) -> None:
+            now = time.monotonic()
+            for st in msg.status:
+                who = by_name.get(st.name)
+                if who is None:
+                    continue
+                level = ord(st.level) if isinstance(st.level, bytes) else int(st.level)
+                kv = {v.key: v.value for v in st.values}
+                with self._lock:
+                    self.statuses[who].append((now, level, st.message, kv))
+
+        self.node.create_subscription(DiagnosticArray, DIAGNOSTICS, on_diag, DIAGNOSTICS_QOS)
+        self._ex = make_executor("events", context=self._ctx)
+        self._ex.add_node(self.node)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while not self._stop.is_set():
+            self._ex.spin_once(timeout_sec=0.05)
+
+    def history(self, who: str) -> list[tuple[float, int, str, dict[str, str]]]:
+        with self._lock:
+            return list(self.statuses[who])
+
+    def wait_graph(self, timeout: float, alive) -> bool:
+        """Wait until the controller and the logger are on the graph: the controller's
+        record publisher, the logger's record subscription, both joint_states
+        subscriptions and the controller's force_command publisher."""
+        from crane_msgs_py.topics import CONTROLLER_STATE, FORCE_COMMAND, JOINT_STATES
+
+        def ns(t: str) -> str:
+            return "/" + t
+
+        n = self.node
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if (
+                n.count_publishers(ns(CONTROLLER_STATE)) >= 1
+                and n.count_subscribers(ns(CONTROLLER_STATE)) >= 1
+                and n.count_subscribers(ns(JOINT_STATES)) >= 2
+                and n.count_publishers(ns(FORCE_COMMAND)) >= 1
+            ):
+                return True
+            if not alive():
+                return False
+            time.sleep(0.05)
+        return False
+
+    def settled(self, who: str, key: str, after: float, timeout: float) -> int | None:
+        """The value of ``key`` once two statuses of ``who`` received after ``after``
+        [monotonic s] agree (the count has stopped changing), or None."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            vals = [kv.get(key) for t, _, _, kv in self.history(who) if t > after]
+            if len(vals) >= 2 and vals[-1] is not None and vals[-1] == vals[-2]:
+                return int(vals[-1])
+            time.sleep(0.05)
+        seen = [(round(t - after, 2), kv.get(key)) for t, _, _, kv in self.history(who)[-12:]]
+        print(f"warning: {who}'s {key} did not settle; last statuses (s after, value): {seen}")
+        return None
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        self._ex.shutdown()
+        self.node.destroy_node()
+        self._ctx.try_shutdown()
+
+
+def _floats(hist, key: str, after: float) -> list[float]:
+    out = []
+    for t, _, _, kv in hist:
+        if t >= after and key in kv:
+            try:
+                v = float(kv[key])
+            except ValueError:
+                continue
+            if math.isfinite(v):
+                out.append(v)
+    return out
+
+
+def _last_int(hist, key: str) -> int | None:
+    for _, _, _, kv in reversed(hist):
+        if key in kv:
+            try:
+                return int(kv[key])
+            except ValueError:
+                return None
+    return None
+
+
+def _spread(values: list[float]) -> dict[str, float] | None:
+    if not values:
+        return None
+    return {
+        "min": round(min(values), 1),
+        "median": round(statistics.median(values), 1),
+        "max": round(max(values), 1),
+    }
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="scripts/soak", description=__doc__.split("\n\n")[0])
     p.add_argument("--duration", type=float, default=600.0, help="run length [s] (600)")
     p.add_argument("--sample", type=float, default=10.0, help="sampling period [s] (10)")
-    p.add_argument("--warmup", type=float, default=30.0, help="memory baseline after [s]")
-    p.add_argument("--max-growth-mb", type=float, default=20.0, help="memory bound [MB]")
+    p.add_argument(
+        "--warmup", type=float, default=30.0, help="memory baseline after [s] (30, at most 1/3)"
+    )
+    p.add_argument("--max-growth-mb", type=float, default=20.0, help="memory bound [MB] (20)")
+    p.add_argument(
+        "--max-drift-pct",
+        type=float,
+        default=1.0,
+        help="rate drift bound [%%] (1; inf: print the drift, do not check it)",
+    )
     p.add_argument("--out", type=Path, help="run folder (default runs/soak-<date-time>)")
     p.add_argument("--json", type=Path, help="write the figures here too")
     a = p.parse_args(argv)
-    if a.duration <= 0 or a.sample <= 0:
-        p.error("--duration and --sample must be > 0")
+    if not (a.duration > 0 and a.sample > 0 and a.warmup >= 0):
+        p.error("--duration and --sample must be > 0, --warmup >= 0")
+    if not (a.max_growth_mb > 0 and a.max_drift_pct > 0):
+        p.error("--max-growth-mb and --max-drift-pct must be > 0")
+    return a
+
+
+def main(argv: list[str]) -> int:
+    a = parse_args(argv)
     warmup = min(a.warmup, a.duration / 3)
     run = a.out or ROOT / "runs" / time.strftime("soak-%Y%m%d-%H%M%S")
     if run.exists():
@@ -68,14 +259,30 @@ def main(argv: list[str]) -> int:
     run.parent.mkdir(parents=True, exist_ok=True)
     logs = run.parent / f".{run.name}.nodes"
     logs.mkdir()
+    print(
+        f"soak: {a.duration:g} s realtime, sample every {a.sample:g} s, warm-up {warmup:g} s\n"
+        f"  run folder {run}\n  ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID')} "
+        f"ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE')}"
+        f"  load average {' '.join(f'{v:.2f}' for v in os.getloadavg())}",
+        flush=True,
+    )
     testbed = ["--params-file", str(PARAMS / "testbed.yaml")]
-    procs = {
-        "logger": Proc(
+    procs: dict[str, Proc] = {}
+    rcs: dict[str, int] = {}
+    samples: list[dict] = []
+    csv_state: dict = {}
+    monitor: Monitor | None = None
+    failure = ""
+    records_published: int | None = None
+    t0 = time.monotonic()
+    try:
+        monitor = Monitor()
+        procs["logger"] = Proc(
             "logger",
             [exe("crane_control", "logger"), "--ros-args", "-p", f"output_dir:={run}"],
             logs / "logger.log",
-        ),
-        "controller": Proc(
+        )
+        procs["controller"] = Proc(
             "controller",
             [
                 exe("crane_control", "apdsmc"),
@@ -85,21 +292,21 @@ def main(argv: list[str]) -> int:
                 str(PARAMS / "table1.yaml"),
             ],
             logs / "controller.log",
-        ),
-        "sim": Proc("sim", [exe("crane_sim", "sim"), "--ros-args", *testbed], logs / "sim.log"),
-    }
-    t0 = time.monotonic()
-    samples: list[dict] = []
-    csv_state: dict = {}
-    try:
+        )
+        if not monitor.wait_graph(
+            GRAPH_TIMEOUT_S, lambda: all(pr.alive() for pr in procs.values())
+        ):
+            raise _SoakError("the logger and the controller did not come up")
+        time.sleep(GRAPH_SETTLE_S)
+        procs["sim"] = Proc(
+            "sim", [exe("crane_sim", "sim"), "--ros-args", *testbed], logs / "sim.log"
+        )
+        t0 = time.monotonic()
         while True:
             el = time.monotonic() - t0
             dead = [n for n, pr in procs.items() if not pr.alive()]
             if dead:
-                print(f"error: {dead} exited early")
-                for n in dead:
-                    print(procs[n].tail())
-                return 1
+                raise _SoakError(f"{dead} exited early")
             rows = count_lines(run / "log.csv", csv_state)
             samples.append(
                 {"t": el, "rows": rows, **{n: rss_kb(pr.p.pid) for n, pr in procs.items()}}
@@ -113,12 +320,34 @@ def main(argv: list[str]) -> int:
             if el >= a.duration:
                 break
             time.sleep(min(a.sample, max(0.1, a.duration - el)))
+    except _SoakError as e:
+        failure = str(e)
+    except KeyboardInterrupt:
+        failure = "interrupted"
     finally:
-        rcs = {n: procs[n].stop() for n in ("sim", "controller", "logger")}
-    for f in logs.iterdir():
-        f.rename(run / f"node-{f.name}")
-    logs.rmdir()
+        # The plant first: then no sample is left unanswered and the controller's count
+        # is final once it stops changing; the logger last, so it has every record.
+        if "sim" in procs:
+            rcs["sim"] = procs["sim"].stop()
+            if monitor is not None:
+                records_published = monitor.settled(
+                    "controller", "commands", time.monotonic(), SETTLE_TIMEOUT_S
+                )
+        for n in ("controller", "logger"):
+            if n in procs:
+                rcs[n] = procs[n].stop()
+        if monitor is not None:
+            monitor.close()
+        if failure:
+            print(f"error: {failure}")
+            for n, pr in procs.items():
+                print(f"--- {n} (exit status {rcs.get(n)}):\n{pr.tail()}")
+        for f in logs.iterdir():
+            f.rename(run / f"node-{f.name}")
+        logs.rmdir()
 
+    if not samples:
+        return 1
     timing = {}
     m = re.search(r"LOOP_TIMING (\{.*\})", (run / "node-sim.log").read_text(errors="replace"))
     if m:
@@ -136,38 +365,66 @@ def main(argv: list[str]) -> int:
     mid = after[len(after) // 2]
 
     def rate(a_: dict, b: dict) -> float:
-        return (b["rows"] - a_["rows"]) / (b["t"] - a_["t"]) if b["t"] > a_["t"] else float("nan")
+        return (b["rows"] - a_["rows"]) / (b["t"] - a_["t"]) if b["t"] > a_["t"] else math.nan
 
     first_rate, last_rate = rate(after[0], mid), rate(mid, after[-1])
-    drift_pct = 100.0 * (last_rate - first_rate) / first_rate if first_rate else float("nan")
+    drift_pct = 100.0 * (last_rate - first_rate) / first_rate if first_rate else math.nan
+    hist = {n: monitor.history(n) for n in STATUS_NAMES} if monitor is not None else {}
+    t_warm = t0 + warmup
+    sim_h, ctl_h = hist.get("sim", []), hist.get("controller", [])
     fig = {
+        "command": "scripts/soak " + " ".join(argv),
+        "date": time.strftime("%Y-%m-%d %H:%M:%S %z"),
+        "load_average_end": [round(v, 2) for v in os.getloadavg()],
         "duration_s": round(last["t"], 1),
+        "warmup_s": round(warmup, 1),
         "sim_samples_published": timing.get("samples"),
         "controller_answers_seen_by_sim": timing.get("answers"),
         "missed_updates": timing.get("missed_updates"),
         "rtt_p50_us": timing.get("rtt_p50_us"),
         "rtt_p99_us": timing.get("rtt_p99_us"),
+        "records_published": records_published,
         "rows_logged": rows_logged,
+        "first_seq": summary.get("first_seq"),
+        "last_seq": summary.get("last_seq"),
         "lost_records": summary.get("lost_records"),
         "plant_samples_without_record": summary.get("plant_samples_without_record"),
+        "disk_error": summary.get("disk_error"),
         "rss_growth_mb": {n: round(v, 2) for n, v in growth.items()},
         "rss_end_mb": {n: round(last[n] / 1024, 1) for n in procs},
         "rate_first_half_hz": round(first_rate, 1),
         "rate_second_half_hz": round(last_rate, 1),
         "rate_drift_pct": round(drift_pct, 3),
+        "sim_rate_hz_after_warmup": _spread(_floats(sim_h, "rate_achieved_hz", t_warm)),
+        "controller_rate_hz_after_warmup": _spread(_floats(ctl_h, "control_rate_hz", t_warm)),
+        "sim_overruns": _last_int(sim_h, "overruns"),
+        "sim_skipped_steps": _last_int(sim_h, "skipped_steps"),
+        "controller_stale_episodes": _last_int(ctl_h, "stale_episodes"),
         "exit_status": rcs,
     }
     print(json.dumps(fig, indent=2))
     if a.json:
         a.json.write_text(json.dumps(fig, indent=2) + "\n")
     problems = []
+    if failure:
+        problems.append(failure)
     if any(v > a.max_growth_mb for v in growth.values()):
         problems.append(f"memory grew more than {a.max_growth_mb} MB: {growth}")
-    if summary.get("lost_records"):
-        problems.append(f"the logger lost {summary['lost_records']} records")
-    if abs(drift_pct) > 1.0:
-        problems.append(f"rate drifted {drift_pct:.2f} %")
-    if any(rc != 0 for rc in rcs.values()):
+    if not rows_logged:
+        problems.append(f"no rows logged (summary.json: {bool(summary)})")
+    if summary.get("lost_records") != 0:
+        problems.append(f"the logger lost {summary.get('lost_records')} records")
+    if summary.get("first_seq") != 0:
+        problems.append(
+            f"the logger missed the first records (first seq {summary.get('first_seq')})"
+        )
+    if records_published is None:
+        problems.append("the controller's final count of control steps was not seen")
+    elif rows_logged != records_published:
+        problems.append(f"rows logged {rows_logged} != records published {records_published}")
+    if not abs(drift_pct) <= a.max_drift_pct:  # also catches NaN
+        problems.append(f"rate drifted {drift_pct:.2f} % (bound {a.max_drift_pct:g} %)")
+    if set(rcs) != set(STATUS_NAMES) or any(rc != 0 for rc in rcs.values()):
         problems.append(f"exit status {rcs}")
     for pr in problems:
         print("FAIL: " + pr)

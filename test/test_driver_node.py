@@ -323,13 +323,16 @@ def test_a_positive_force_moves_the_trolley_to_plus_x_whatever_the_wiring(rig):
         ),
     )
     r.arm_and_drive(12.0)
-    time.sleep(0.5)
+    time.sleep(0.4)
+    moving = list(r.h.samples)[-100:]
+    assert all(s[5] == pytest.approx(12.0) for s in moving)  # effort = applied F, SI sign
+    assert min(s[3] for s in moving) > 0.05  # the estimated velocity is positive
+    assert r.h.call("disarm")[0]
+    assert wait_for(lambda: abs(r.tb.status()["x_dot"]) < 1e-4, 5.0)
+    time.sleep(0.2)  # the last samples arrive
     st = r.tb.status()
-    x_js = r.h.samples[-1][1]
-    assert st["x"] > 0.01 and x_js > 0.01
-    assert x_js == pytest.approx(st["x"], abs=0.02)
-    assert r.h.samples[-1][5] == pytest.approx(12.0)  # effort = applied force, SI sign
-    assert r.h.samples[-1][3] > 0.0  # and the estimated velocity is positive
+    assert st["x"] > 0.05
+    assert r.h.samples[-1][1] == pytest.approx(st["x"], abs=2e-5)  # 1 count = 10 µm
 
 
 def test_a_disarmed_driver_never_sends_a_nonzero_command(rig):
@@ -447,7 +450,7 @@ def test_corrupted_and_dropped_frames_are_counted_and_never_become_a_state(rig):
     r.tb.control("corrupt 200")
     r.tb.control("garbage 50")  # one junk datagram
     assert wait_for(lambda: r.tb.status()["frames"]["corrupt"] >= 200, 5.0)
-    time.sleep(0.3)
+    assert wait_for(lambda: int(r.h.diag.get("bad_checksums", 0)) >= 200, 5.0), r.h.diag
     diag = r.h.fresh_diag()
     assert int(diag["bad_checksums"]) == 200  # one datagram, one frame, one count
     assert int(diag["bad_headers"]) == 1
@@ -499,12 +502,14 @@ def test_serial_transport_over_a_pty_resyncs_and_drives(rig):
     r.wait_samples(300)
     r.tb.control("garbage 700")
     r.tb.control("corrupt 100")
-    time.sleep(0.5)
+    assert wait_for(lambda: int(r.h.diag.get("bad_checksums", 0)) >= 100, 5.0), r.h.diag
     diag = r.h.fresh_diag()
     assert int(diag["bad_checksums"]) >= 100  # plus any false sync inside the corruption
     assert int(diag["garbage_bytes"]) >= 700
     assert diag["faults"] == "none"
-    assert 800 < float(diag["loop_rate_hz"]) < 1200
+    assert (
+        500 < float(diag["loop_rate_hz"]) < 1500
+    )  # ~1 kHz (a stall shifts counts between reports)
     assert r.tb.status()["pty_rx"]["frames_ok"] > 500  # the driver's frames, over the pty
     r.arm_and_drive(3.0)
     t = time.monotonic()

@@ -415,7 +415,6 @@ class DriverCore:
         self.events: list[str] = []  # for the node's log; it drains the list
         self.command_gap_max = 0.0  # [s] longest force_command interval since take_gaps()
         self.frame_gap_max = 0.0  # [s] longest device frame interval since take_gaps()
-        self.start_time = now
 
     # --- configuration ------------------------------------------------------------------
 

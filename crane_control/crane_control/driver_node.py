@@ -150,7 +150,6 @@ class SerialTransport:
     def __init__(self, port: str, baud_rate: int) -> None:
         import serial  # pyserial; imported here so a UDP-only install need not have it
 
-        self._serial_error = serial.SerialException
         try:
             self.ser = serial.Serial(
                 port, baud_rate, timeout=READ_TIMEOUT, write_timeout=0.01, exclusive=True
@@ -193,7 +192,7 @@ def _descriptor(spec: DriverParam) -> ParameterDescriptor:
 def _check_connection(name: str, value: object) -> str:
     if name == "transport" and value not in ("serial", "udp"):
         return f"transport must be 'serial' or 'udp', got {value!r}"
-    if name in ("udp_port",) and not (isinstance(value, int) and 1 <= value <= 65535):
+    if name == "udp_port" and not (isinstance(value, int) and 1 <= value <= 65535):
         return f"{name} must be a port in 1..65535, got {value!r}"
     if name == "udp_local_port" and not (isinstance(value, int) and 0 <= value <= 65535):
         return f"udp_local_port must be 0 (any) or a port in 1..65535, got {value!r}"
@@ -232,7 +231,6 @@ class DriverNode(Node):
         self._sender = Sender()
         self._sent_since_frame = False
         self._last_heartbeat = -math.inf
-        self._last_force_sent = 0.0  # [N] wire
         self._read_errors = 0
         self._write_errors = 0
         self._last_io_error = ""
@@ -356,7 +354,7 @@ class DriverNode(Node):
             core.tick(now)
             self._after_change(now)
             if samples:
-                if not self._sent_since_frame:  # keep-alive: >= 1 command per period
+                if not self._sent_since_frame:  # keep-alive: >= 1 command per batch read
                     self._send_force(core.wire_force(now))
                 self._sent_since_frame = False
             if now - self._last_heartbeat >= HEARTBEAT_PERIOD:
@@ -477,7 +475,6 @@ class DriverNode(Node):
 
     def _send_force(self, wire_force: float) -> None:
         self._send(MotorCommand(wire_force))
-        self._last_force_sent = wire_force
         self._sent_since_frame = True
 
     def _after_change(self, now: float) -> None:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable, Sequence
 
 import rclpy
@@ -22,7 +23,12 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 SPIN_TIMEOUT_S = 0.05
-"""Longest a stop request waits for the executor loop to notice it [s]."""
+"""Longest the executor waits for a callback before the loop looks at the stop flag [s]."""
+
+CHECK_PERIOD_S = 0.01
+"""The loop looks at the stop flag, ``rclpy.ok()`` and the nodes' ``finished`` at most
+this often [s] (not after every callback: at 1 kHz those checks would cost more than the
+callbacks' own bookkeeping). A stop request is noticed within about SPIN_TIMEOUT_S."""
 
 
 class StartupError(Exception):
@@ -43,6 +49,46 @@ def make_executor(kind: str = "events", context=None):
     raise ValueError(f"unknown executor '{kind}': use 'events' or 'single'")
 
 
+def _take_pacers(nodes: Sequence[Node]) -> list[Callable[[int], int | None]]:
+    """The pacing functions of the nodes that hand their pacing to the loop (see
+    :func:`run_nodes`)."""
+    pacers = []
+    for n in nodes:
+        take = getattr(n, "take_pacing", None)
+        pace = take() if take is not None else None
+        if pace is not None:
+            pacers.append(pace)
+    return pacers
+
+
+def _spin(ex, nodes: Sequence[Node], stop: threading.Event) -> None:
+    """The executor loop: one callback (or the pacing deadline, or the timeout) per turn."""
+    pacers = _take_pacers(nodes)
+    spin_once = ex.spin_once
+    ok = rclpy.ok
+    monotonic_ns = time.monotonic_ns
+    check_ns = round(CHECK_PERIOD_S * 1e9)
+    next_check = 0
+    now = monotonic_ns()
+    while True:
+        timeout = SPIN_TIMEOUT_S
+        for pace in pacers:
+            wake = pace(now)
+            if wake is not None:
+                wait = (wake - now) * 1e-9
+                if wait < timeout:
+                    timeout = wait if wait > 0.0 else 0.0
+        spin_once(timeout_sec=timeout)
+        now = monotonic_ns()
+        if now >= next_check:
+            next_check = now + check_ns
+            if stop.is_set() or not ok():
+                return
+            for n in nodes:
+                if getattr(n, "finished", False):
+                    return
+
+
 def run_nodes(
     factories: Sequence[Callable[[], Node]],
     args: Sequence[str] | None = None,
@@ -50,9 +96,21 @@ def run_nodes(
 ) -> int:
     """Create the nodes, spin them on one executor until SIGINT/SIGTERM, shut down cleanly.
 
-    Each node may define ``on_shutdown()``: it is called (in order) before the node is
-    destroyed, while publishing still works. Returns the process exit status: 0 after a
-    signal, 2 after a :class:`StartupError` (its message printed to stderr).
+    Each node may define ``on_shutdown()``: it is called before the node is destroyed,
+    while publishing still works, in reverse creation order (the last node created stops
+    first: with ``[logger, controller, plant]`` the plant publishes its final state, the
+    controller its zero force, then the logger closes). A node whose attribute
+    ``finished`` becomes true ends the loop (within :data:`CHECK_PERIOD_S`).
+
+    A node may also hand its pacing to the loop: ``take_pacing()`` is called once before
+    spinning and returns None (the node keeps its own timers) or ``pace(now_ns)``. The loop
+    then calls ``pace`` with ``time.monotonic_ns()`` after every callback and when the time
+    it returned (monotonic ns, or None for no wish) comes, waiting in the executor until
+    then. A deadline met this way costs one wake-up of this thread, where an rclpy timer
+    costs two (the events executor's timer thread, then this one).
+
+    Returns the process exit status: 0 after a signal, 2 after a :class:`StartupError`
+    (its message printed to stderr).
     """
     stop = threading.Event()
 
@@ -72,17 +130,14 @@ def run_nodes(
         ex = make_executor(executor)
         for n in nodes:
             ex.add_node(n)
-        while not stop.is_set() and rclpy.ok():
-            ex.spin_once(timeout_sec=SPIN_TIMEOUT_S)
-            if any(getattr(n, "finished", False) for n in nodes):
-                break
+        _spin(ex, nodes, stop)
     except StartupError as e:
         print(f"error: {e}", file=sys.stderr)
         rc = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        for n in nodes:
+        for n in reversed(nodes):
             hook = getattr(n, "on_shutdown", None)
             if hook is not None:
                 try:

@@ -287,6 +287,10 @@ class SampleClock:
     def started(self) -> bool:
         return self.t0_mono_ns is not None
 
+    def deadline_ns(self) -> int:
+        """Realtime: the monotonic deadline [ns] of the next sample (after :meth:`start`)."""
+        return self.t0_mono_ns + self.offset_ns(self.n)
+
     def take(self) -> int:
         """The stamp [ns] of the next sample; counts it."""
         stamp = self.t0_stamp_ns + self.offset_ns(self.n)
@@ -321,46 +325,30 @@ class SampleClock:
         return min(backlog, self.steps_per_tick)
 
 
-class AnswerTiming:
-    """Round trip of the control loop as the plant sees it (for /diagnostics and bench).
-
-    ``published(t)`` when a sample goes out, ``answered(t)`` when a force_command comes
-    in (monotonic ns). The round trip is publish -> first command after it; a sample whose
-    answer has not arrived when the next sample is published is a *missed update* (the
-    plant steps on with the previous force). Round trips go into a histogram of 10 us
-    bins up to 50 ms (beyond: the last bin), so a long run costs no memory growth.
-    """
+class LatencyHistogram:
+    """Durations in 10 us bins up to 50 ms (beyond: the last bin): percentiles of a long
+    run at a fixed memory cost and one integer division per sample."""
 
     BIN_NS = 10_000
     BINS = 5_000
 
     def __init__(self) -> None:
         self.hist = [0] * self.BINS
-        self.answers = 0
-        self.missed = 0
-        self.samples = 0
-        self._pending_ns: int | None = None
+        self.count = 0
+        self.max_ns = 0
 
-    def published(self, mono_ns: int) -> None:
-        if self._pending_ns is not None and self.samples:
-            self.missed += 1
-        self._pending_ns = mono_ns
-        self.samples += 1
-
-    def answered(self, mono_ns: int) -> None:
-        t = self._pending_ns
-        if t is None:
-            return  # a second command for the same sample, or one before any sample
-        self._pending_ns = None
-        b = (mono_ns - t) // self.BIN_NS
+    def add(self, ns: int) -> None:
+        b = ns // self.BIN_NS
         self.hist[b if b < self.BINS else self.BINS - 1] += 1
-        self.answers += 1
+        self.count += 1
+        if ns > self.max_ns:
+            self.max_ns = ns
 
     def percentile_us(self, q: float) -> float:
-        """Upper edge of the bin holding the q-th percentile [us] (nan without answers)."""
-        if not self.answers:
+        """Upper edge of the bin holding the q-th percentile [us] (nan when empty)."""
+        if not self.count:
             return math.nan
-        rank = max(1, math.ceil(q / 100.0 * self.answers))
+        rank = max(1, math.ceil(q / 100.0 * self.count))
         acc = 0
         for i, n in enumerate(self.hist):
             acc += n
@@ -368,12 +356,89 @@ class AnswerTiming:
                 return (i + 1) * self.BIN_NS / 1000.0
         return self.BINS * self.BIN_NS / 1000.0
 
+
+class AnswerTiming:
+    """Round trip of the control loop as the plant sees it (for /diagnostics and bench).
+
+    ``published(t, late)`` when a sample goes out, ``answered(t)`` when a force_command
+    comes in (monotonic ns). The round trip is publish -> first command after it; a sample
+    whose answer has not arrived when the next sample is published is a *missed update*
+    (the plant steps on with the previous force). Counting starts at the first answer: the
+    samples published before any controller answered (start-up, discovery) are counted
+    apart (``samples_before_first_answer``), not as missed updates. ``late`` [ns], when
+    given, is how long after its deadline the sample's step began (realtime pacing: the
+    timer's jitter). Both go into :class:`LatencyHistogram` bins, so a long run costs no
+    memory growth.
+    """
+
+    BIN_NS = LatencyHistogram.BIN_NS
+    BINS = LatencyHistogram.BINS
+
+    def __init__(self) -> None:
+        self.rtt = LatencyHistogram()
+        self.lateness = LatencyHistogram()
+        self.hist = self.rtt.hist
+        self.answers = 0
+        self.missed = 0
+        self.samples = 0
+        self.samples_before_first_answer = 0
+        self.judged = 0  # samples published after the first answer (each judges its predecessor)
+        self.first_mono_ns: int | None = None  # first sample after the first answer
+        self.last_mono_ns: int | None = None  # latest sample
+        self._pending_ns: int | None = None
+
+    def published(self, mono_ns: int, late_ns: int | None = None) -> None:
+        if self.answers:
+            self.judged += 1
+            if self._pending_ns is not None:
+                self.missed += 1
+            if self.first_mono_ns is None:
+                self.first_mono_ns = mono_ns
+        else:
+            self.samples_before_first_answer += 1
+        self._pending_ns = mono_ns
+        self.last_mono_ns = mono_ns
+        self.samples += 1
+        if late_ns is not None:
+            self.lateness.add(late_ns)
+
+    def answered(self, mono_ns: int) -> None:
+        t = self._pending_ns
+        if t is None:
+            return  # a second command for the same sample, or one before any sample
+        self._pending_ns = None
+        self.rtt.add(mono_ns - t)
+        self.answers += 1
+
+    def percentile_us(self, q: float) -> float:
+        """Round trip: upper edge of the bin holding the q-th percentile [us] (nan without
+        answers)."""
+        return self.rtt.percentile_us(q)
+
+    def rate_hz(self) -> float:
+        """Samples per second since the first answer (nan before two such samples)."""
+        if self.first_mono_ns is None or self.last_mono_ns == self.first_mono_ns:
+            return math.nan
+        return (self.judged - 1) * 1e9 / (self.last_mono_ns - self.first_mono_ns)
+
     def summary(self) -> dict[str, float]:
+        late = self.lateness
         return {
             "samples": self.samples,
             "answers": self.answers,
+            "samples_before_first_answer": self.samples_before_first_answer,
             "missed_updates": self.missed,
-            "missed_pct": 100.0 * self.missed / max(1, self.samples - 1),
+            "missed_pct": 100.0 * self.missed / max(1, self.judged),
             "rtt_p50_us": self.percentile_us(50),
             "rtt_p99_us": self.percentile_us(99),
+            "rtt_max_us": self.rtt.max_ns / 1000.0,
+            "rate_hz": self.rate_hz(),
+            "elapsed_s": (
+                (self.last_mono_ns - self.first_mono_ns) * 1e-9
+                if self.first_mono_ns is not None
+                else 0.0
+            ),
+            "late_p50_us": late.percentile_us(50),
+            "late_p99_us": late.percentile_us(99),
+            "late_max_us": late.max_ns / 1000.0,
         }

@@ -66,6 +66,9 @@ CATCH_UP_STEPS_PER_TICK = 4
 off at a few times real time instead of in one burst, which would overflow the depth-10
 queues of subscribers that were paused too, and gives the controller a chance to answer."""
 
+DEFAULT_TICKS_PER_STEP = 2
+"""Realtime: default of ``ticks_per_step`` (``scripts/bench_floor.py`` paces the same way)."""
+
 LOCKSTEP_POLL_S = 0.01
 """How often lock-step mode checks for matched peers before its first state [s]."""
 
@@ -213,7 +216,7 @@ class CraneSimNode(Node):
         )
         declare(
             "ticks_per_step",
-            2,
+            DEFAULT_TICKS_PER_STEP,
             int_descriptor(
                 "realtime: pacing timer ticks per step (more: steps closer to their deadline, "
                 "more CPU)",
@@ -315,8 +318,9 @@ class CraneSimNode(Node):
 
     # --- publishing -----------------------------------------------------------------------
 
-    def _publish_sample(self, effort: float) -> None:
-        """Publish the plant's current state as the next sample (and /clock in lock-step)."""
+    def _publish_sample(self, effort: float, late_ns: int | None = None) -> None:
+        """Publish the plant's current state as the next sample (and /clock in lock-step);
+        ``late_ns``: how late after its deadline the step began (realtime)."""
         stamp_ns = self._samples.take()
         self._last_stamp_s = stamp_ns * 1e-9
         if self._lockstep:
@@ -326,7 +330,7 @@ class CraneSimNode(Node):
         self._js_pub.publish(
             self._writer.write(stamp_ns, s.x, s.x_dot, s.theta, s.theta_dot, effort)
         )
-        self.timing.published(time.monotonic_ns())
+        self.timing.published(time.monotonic_ns(), late_ns)
         self._published += 1
 
     # --- realtime -------------------------------------------------------------------------
@@ -338,7 +342,8 @@ class CraneSimNode(Node):
             clock.start(now, self._system.now().nanoseconds)
         plant = self._plant
         for _ in range(clock.due(now)):
-            self._publish_sample(plant.advance())
+            late = now - clock.deadline_ns()
+            self._publish_sample(plant.advance(), late)
 
     # --- lockstep -------------------------------------------------------------------------
 

@@ -1,0 +1,52 @@
+"""In-process bringup: simulator, controller and logger on ONE executor in one process.
+
+The same three node classes the separate executables run (:class:`crane_sim.sim_node.
+CraneSimNode`, :class:`crane_control.controller_node.ControllerNode` with ``law``
+defaulting to ``apdsmc``, :class:`crane_control.logger_node.CraneLogger`), created in that
+order by :func:`crane_msgs_py.runtime.run_nodes` on one events executor, with the same
+signal handling: SIGINT/SIGTERM stops all three, each node's ``on_shutdown`` runs while
+publishing still works (logger first in the list, so it closes its run folder last... see
+the order below), and the process exits 0. The logger's ``duration`` ends the run as it
+does for ``scripts/experiment``.
+
+Parameters come from the command line as for the separate processes. All three nodes
+read the same ``--ros-args``: a params file's ``crane_sim:``, ``crane_controller:`` and
+``crane_logger:`` sections apply to their node only, and a ``-p`` override applies to every
+node that declares that parameter unless it names its node::
+
+    python -m crane_control.bringup --ros-args \\
+        --params-file params/testbed.yaml --params-file params/table1.yaml \\
+        -p crane_logger:output_dir:=runs/x -p crane_logger:duration:=20.0 \\
+        -p crane_sim:mode:=realtime
+
+Topics still go through the middleware (rclpy has no intra-process shortcut); Fast DDS
+delivers them inside the one participant, which is what makes the round trip shorter.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+from collections.abc import Sequence
+
+from crane_control.controller_node import ControllerNode
+from crane_control.logger_node import CraneLogger
+from crane_msgs_py.runtime import run_nodes
+from crane_sim.sim_node import CraneSimNode
+
+
+def factories(default_law: str = "apdsmc") -> list:
+    """The node factories in start order: logger and controller first, the plant last (so
+    the first samples find a controller, as ``scripts/experiment`` starts them)."""
+    return [CraneLogger, lambda: ControllerNode(default_law=default_law), CraneSimNode]
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """``bringup``: sim + apdsmc controller + logger in one process; 0 after a signal or
+    the logger's ``duration``, 2 when a node cannot start."""
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # as the logger's own main does
+    return run_nodes(factories(), args if args is not None else sys.argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
