@@ -46,7 +46,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from experiment import PARAMS, ROOT, Proc, exe  # noqa: E402
+from experiment import PARAMS, ROOT, Proc, exe
 
 PHASES = ("floor", "suite", "inprocess", "offline")
 WARMUP_S = 2.0
@@ -74,6 +74,26 @@ def cpu_seconds(pid: int, tid: int | None = None) -> float:
     return (int(f[11]) + int(f[12])) / CLK_TCK
 
 
+def wakeups(pid: int) -> int:
+    """Voluntary context switches of all threads of a process so far: how often one of
+    them went to sleep and was woken again (on a VM each costs tens of us of CPU)."""
+    total = 0
+    try:
+        tids = os.listdir(f"/proc/{pid}/task")
+    except OSError:
+        return 0
+    for tid in tids:
+        try:
+            with open(f"/proc/{pid}/task/{tid}/status") as f:
+                for line in f:
+                    if line.startswith("voluntary_ctxt_switches:"):
+                        total += int(line.split()[1])
+                        break
+        except OSError:
+            pass  # the thread ended
+    return total
+
+
 def machine_ticks() -> tuple[int, int, int]:
     """(total, busy, steal) jiffies of all CPUs from /proc/stat."""
     with open("/proc/stat") as f:
@@ -87,14 +107,16 @@ def machine_ticks() -> tuple[int, int, int]:
 class CpuWindow:
     """CPU share [% of one core] of some processes, and of the machine, over a window.
 
-    ``main_pct`` is the main thread (the executor: Python callbacks and rclpy), ``other``
-    the rest (Fast DDS receive and event threads, the events executor's timer thread).
+    ``cpu_main_thread_pct`` is the main thread (the executor: Python callbacks and rclpy),
+    the rest is Fast DDS's receive and event threads and the events executor's timer thread;
+    ``wakeups_per_s`` counts how often a thread of the process slept and was woken.
     """
 
     def __init__(self, pids: dict[str, int]) -> None:
         self.pids = pids
         self.t0 = time.monotonic()
         self.c0 = {n: (cpu_seconds(p), cpu_seconds(p, p)) for n, p in pids.items()}
+        self.w0 = {n: wakeups(p) for n, p in pids.items()}
         self.m0 = machine_ticks()
         self.load0 = os.getloadavg()
 
@@ -106,6 +128,7 @@ class CpuWindow:
             tot0, main0 = self.c0[n]
             cpu[n] = 100.0 * (cpu_seconds(p) - tot0) / el
             main[n] = 100.0 * (cpu_seconds(p, p) - main0) / el
+        out["wakeups_per_s"] = {n: (wakeups(p) - self.w0[n]) / el for n, p in self.pids.items()}
         m1 = machine_ticks()
         dt_ = max(1, m1[0] - self.m0[0])
         out["cpu_pct"] = cpu
@@ -129,7 +152,8 @@ def wait_for(pred: Callable[[], bool], timeout: float, procs: list[Proc], what: 
             return
         dead = [p for p in procs if not p.alive()]
         if dead:
-            raise RuntimeError(f"{dead[0].name} exited while waiting for {what}:\n{dead[0].tail()}")
+            p = dead[0]
+            raise RuntimeError(f"{p.name} exited while waiting for {what}:\n{p.tail()}")
         time.sleep(0.05)
     raise RuntimeError(f"timed out after {timeout:.0f} s waiting for {what}")
 
@@ -246,13 +270,21 @@ def run_floor(out: Path, duration: float, inprocess: bool) -> dict:
     finally:
         rcs = stop_all(list(reversed(procs)))
     res = {**loop_figures(json_line(ping.log, "FLOOR_TIMING")), **win, "exit_status": rcs}
-    if not inprocess:
-        res["cpu_pct"] = {"plant": win["cpu_pct"]["ping"], "controller": win["cpu_pct"]["echo"]}
+    _roles(res, {"floor": "total"} if inprocess else {"ping": "plant", "echo": "controller"})
     return res
+
+
+def _roles(res: dict, names: dict[str, str]) -> None:
+    """Name the per-process figures by role (plant, controller, logger; total in-process)."""
+    for key in ("cpu_pct", "cpu_main_thread_pct", "wakeups_per_s"):
+        res[key] = {names.get(k, k): v for k, v in res[key].items()}
+        if "sim" in res[key]:
+            res[key]["plant"] = res[key]["sim"]
 
 
 def _suite_result(sim_log: Path, run: Path, win: dict, rcs: dict, moves: int) -> dict:
     res = {**loop_figures(json_line(sim_log, "LOOP_TIMING")), **win}
+    _roles(res, {"bringup": "total"})
     summary = json.loads((run / "summary.json").read_text())
     res["logger_lost"] = summary["lost_records"]
     for k in ("rows_written", "plant_samples_without_record", "records_without_plant_sample"):
@@ -417,6 +449,10 @@ def table(data: dict) -> str:
         ("CPU controller (apdsmc/echo) [%]", "cpu_pct.controller", 1),
         ("CPU logger [%]", "cpu_pct.logger", 1),
         ("CPU one process (in-proc) [%]", "cpu_pct.total", 1),
+        ("wake-ups/s plant", "wakeups_per_s.plant", 0),
+        ("wake-ups/s controller", "wakeups_per_s.controller", 0),
+        ("wake-ups/s logger", "wakeups_per_s.logger", 0),
+        ("wake-ups/s one process", "wakeups_per_s.total", 0),
         ("machine busy, all cores [%]", "machine.busy_pct_of_all_cores", 0),
         ("steal [%]", "machine.steal_pct", 1),
     ]
@@ -449,13 +485,6 @@ def goal_lines(goals: list[dict]) -> str:
             f"{_fmt(g['limit'], 2):<9} [{g['how']}]  margin {_fmt(g['margin'], 2)}{unit_rel}"
         )
     return "\n".join(out)
-
-
-def _normalise_cpu(res: dict, names: dict[str, str]) -> None:
-    cpu = res.get("cpu_pct", {})
-    res["cpu_pct"] = {names.get(k, k): v for k, v in cpu.items()}
-    if "plant" not in res["cpu_pct"] and "sim" in res["cpu_pct"]:
-        res["cpu_pct"]["plant"] = res["cpu_pct"]["sim"]
 
 
 def main(argv: list[str]) -> int:
@@ -500,16 +529,11 @@ def main(argv: list[str]) -> int:
         if "suite" in phases:
             print("  suite (sim + apdsmc + logger, 3 processes) ...", flush=True)
             data["suite"] = run_suite(out, a.duration, mover)
-            _normalise_cpu(data["suite"], {})
         if "inprocess" in phases:
             print("  in-process floor ...", flush=True)
             data["inprocess_floor"] = run_floor(out, a.duration, inprocess=True)
-            data["inprocess_floor"]["cpu_pct"] = {
-                "total": data["inprocess_floor"]["cpu_pct"]["floor"]
-            }
             print("  in-process suite (one executor) ...", flush=True)
             data["inprocess"] = run_suite_inprocess(out, a.duration, mover)
-            data["inprocess"]["cpu_pct"] = {"total": data["inprocess"]["cpu_pct"]["bringup"]}
     finally:
         if mover is not None:
             mover.close()

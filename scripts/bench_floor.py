@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 
@@ -40,7 +41,9 @@ from crane_msgs_py.convert import JointStateWriter
 from crane_msgs_py.qos import CONTROL_QOS
 from crane_msgs_py.runtime import run_nodes
 from crane_sim.plant import AnswerTiming, SampleClock
-from crane_sim.sim_node import CATCH_UP_STEPS_PER_TICK, DEFAULT_TICKS_PER_STEP
+from crane_sim.sim_node import CATCH_UP_STEPS_PER_TICK, DEFAULT_TICKS_PER_STEP, RealtimePacer
+
+_BURST = os.environ.get("CRANE_CATCHUP") == "burst"
 
 SETTLE_S = 0.25
 """After both directions matched, wait this long before the first sample (as lock-step)."""
@@ -81,15 +84,16 @@ class Ping(Node):
         self._writer = JointStateWriter()
         self._clock = SampleClock(rate, round(0.25 * rate), CATCH_UP_STEPS_PER_TICK)
         self.timing = AnswerTiming()
+        self._pacer = RealtimePacer(self._clock, self.timing, self._step)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._matched_since: float | None = None
         self._poll = self.create_timer(0.01, self._wait_for_peer, clock=self._steady)
         self._tick_timer = None
+        self._started = False
+        self._paced_by_loop = False
 
     def _wait_for_peer(self) -> None:
-        matched = (
-            self._pub.get_subscription_count() >= 1 and self._sub.get_publisher_count() >= 1
-        )
+        matched = self._pub.get_subscription_count() >= 1 and self._sub.get_publisher_count() >= 1
         now = time.monotonic()
         if not matched:
             self._matched_since = None
@@ -102,27 +106,59 @@ class Ping(Node):
         self._poll.cancel()
         self.destroy_timer(self._poll)
         print("FLOOR_START", flush=True)
+        self._started = True
+        if self._paced_by_loop:
+            return
         self._tick_timer = self.create_timer(
             1.0 / (self._rate * self._ticks), self._tick, clock=self._steady
         )
 
+    # The simulator's pacing (sim_node.CraneSimNode.take_pacing, _pace, _tick, _on_force),
+    # with a sample counter where the simulator steps its model.
+
+    def take_pacing(self):
+        if os.environ.get("CRANE_PACING") == "timer":
+            return None
+        self._paced_by_loop = True
+        return self._pace
+
+    def _pace(self, now: int) -> int | None:
+        if not self._started:
+            return None
+        clock = self._clock
+        if not clock.started:
+            clock.start(now, time.time_ns())
+        nxt = self._pacer(now)
+        if self._limit and self.timing.samples >= self._limit:
+            self.finished = True
+        return nxt
+
+    def _step(self, late_ns: int) -> None:
+        clock = self._clock
+        stamp = clock.take()
+        self._pub.publish(self._writer.write(stamp, float(clock.n), 0.0, 0.0, 0.0, 0.0))
+        self.timing.published(time.monotonic_ns(), late_ns)
+
     def _tick(self) -> None:
-        # The simulator's _tick and _publish_sample, minus the plant step.
+        if _BURST:
+            return self._tick_burst()
+        self._pace(time.monotonic_ns())
+
+    def _tick_burst(self) -> None:
         now = time.monotonic_ns()
         clock = self._clock
         if not clock.started:
             clock.start(now, time.time_ns())
-        timing = self.timing
         for _ in range(clock.due(now)):
-            late = now - clock.deadline_ns()
-            stamp = clock.take()
-            self._pub.publish(self._writer.write(stamp, float(clock.n), 0.0, 0.0, 0.0, 0.0))
-            timing.published(time.monotonic_ns(), late)
-        if self._limit and timing.samples >= self._limit:
+            self._step(now - clock.deadline_ns())
+        if self._limit and self.timing.samples >= self._limit:
             self.finished = True
 
     def _on_force(self, _m: Float64) -> None:
-        self.timing.answered(time.monotonic_ns())
+        now = time.monotonic_ns()
+        self.timing.answered(now)
+        if not _BURST and self._clock.started and self._clock.deadline_ns() <= now:
+            self._pace(now)
 
     def on_shutdown(self) -> None:
         print("FLOOR_TIMING " + json.dumps(self.timing.summary()), flush=True)

@@ -48,6 +48,12 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         "--params", type=Path, action="append", default=[], help="extra ROS params file(s)"
     )
     p.add_argument("--out", type=Path, help="run folder (default runs/<date-time>-<law>-<case>)")
+    p.add_argument(
+        "--in-process",
+        action="store_true",
+        help="all three nodes on one executor in one process (crane_control.bringup): "
+        "about a third of the CPU and half the round trip of three processes",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     a = p.parse_args(argv)
     if not (0.0 < a.duration <= 3600.0):
@@ -163,6 +169,8 @@ def main(argv: list[str]) -> int:
     )
     procs: list[Proc] = []
     rcs: dict[str, int] = {}
+    if a.in_process:
+        return run_in_process(a, run, node_logs, common, case, user, steps, mode)
     try:
         # Logger and controller first, the plant last, so sim time ~ log time and the
         # first samples already find a controller.
@@ -240,6 +248,74 @@ def main(argv: list[str]) -> int:
     bad = {k: v for k, v in rcs.items() if v not in (0, -signal.SIGINT)}
     if bad:
         print(f"warning: exit status {bad}; node logs in {node_logs}")
+    return finish(a, run, node_logs, mode)
+
+
+def run_in_process(
+    a: argparse.Namespace,
+    run: Path,
+    node_logs: Path,
+    common: list[str],
+    case: list[str],
+    user: list[str],
+    steps: int,
+    mode: str,
+) -> int:
+    """The same run with the three nodes on one executor (``crane_control.bringup``).
+
+    Every params file goes to the one process; their ``crane_sim:`` / ``crane_controller:``
+    sections apply to their node only, and the command-line overrides name their node.
+    """
+    files = [*common, str(PARAMS / "table1.yaml"), *case, *user]
+    argv = [sys.executable, "-m", "crane_control.bringup", "--ros-args"]
+    for f in files:
+        argv += ["--params-file", f]
+    argv += [
+        "-p",
+        f"crane_logger:output_dir:={run}",
+        "-p",
+        f"crane_logger:duration:={a.duration}",
+        "-p",
+        f"crane_controller:law:={a.law}",
+        "-p",
+        f"crane_sim:mode:={mode}",
+    ]
+    if a.lockstep:
+        # a few steps beyond the logger's duration: the logger's finish ends the process
+        argv += [
+            "-p",
+            f"crane_sim:lockstep_steps:={steps + 50}",
+            "-p",
+            "crane_sim:lockstep_min_subscribers:=2",
+        ]
+    proc = Proc("bringup", argv, node_logs / "bringup.log")
+    rc: int | None = None
+    try:
+        t0 = time.monotonic()
+        next_print = 1.0
+        limit = (60.0 + 20.0 * a.duration) if a.lockstep else (a.duration + 30.0)
+        while proc.alive():
+            el = time.monotonic() - t0
+            if el > limit:
+                print(f"error: the run did not finish within {limit:.0f} s")
+                return 1
+            if not a.quiet and el >= next_print:
+                print(progress(run, el, a.duration), flush=True)
+                next_print += 1.0
+            time.sleep(0.05)
+    except KeyboardInterrupt:
+        print("\ninterrupted: stopping the nodes (the log stays complete)")
+    finally:
+        rc = proc.stop()
+    if rc not in (0, -signal.SIGINT):
+        print(f"error: the in-process bringup exited with status {rc}:")
+        print((node_logs / "bringup.log").read_text(errors="replace")[-2000:])
+        return 1
+    return finish(a, run, node_logs, mode)
+
+
+def finish(a: argparse.Namespace, run: Path, node_logs: Path, mode: str) -> int:
+    """Move the node logs into the run folder, then write metrics.json and plot.png."""
     for f in node_logs.iterdir():
         f.rename(run / f"node-{f.name}")
     node_logs.rmdir()

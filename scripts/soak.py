@@ -133,15 +133,23 @@ class Monitor:
                     self.statuses[who].append((now, level, st.message, kv))
 
         self.node.create_subscription(DiagnosticArray, DIAGNOSTICS, on_diag, DIAGNOSTICS_QOS)
-        self._ex = make_executor("events", context=self._ctx)
+        # rclpy's plain executor: three messages a second need no events executor, and
+        # this one's spin_once(timeout) is the long-proven path
+        self._ex = make_executor("single", context=self._ctx)
         self._ex.add_node(self.node)
+        self.errors: list[str] = []
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 
     def _spin(self) -> None:
         while not self._stop.is_set():
-            self._ex.spin_once(timeout_sec=0.05)
+            try:
+                self._ex.spin_once(timeout_sec=0.05)
+            except Exception as e:  # keep listening; the figures say it happened
+                self.errors.append(f"{type(e).__name__}: {e}")
+                print(f"warning: monitor: {self.errors[-1]}", file=sys.stderr)
+                time.sleep(0.05)
 
     def history(self, who: str) -> list[tuple[float, int, str, dict[str, str]]]:
         with self._lock:
@@ -181,7 +189,14 @@ class Monitor:
                 return int(vals[-1])
             time.sleep(0.05)
         seen = [(round(t - after, 2), kv.get(key)) for t, _, _, kv in self.history(who)[-12:]]
-        print(f"warning: {who}'s {key} did not settle; last statuses (s after, value): {seen}")
+        alive = self._thread.is_alive()
+        n = self.node
+        print(
+            f"warning: {who}'s {key} did not settle; last statuses (s after, value): {seen}; "
+            f"on the graph: {n.count_publishers('/force_command')} force_command publishers, "
+            f"{n.count_publishers('/joint_states')} joint_states publishers; "
+            f"monitor thread alive: {alive}"
+        )
         return None
 
     def close(self) -> None:
@@ -401,6 +416,7 @@ def main(argv: list[str]) -> int:
         "sim_skipped_steps": _last_int(sim_h, "skipped_steps"),
         "controller_stale_episodes": _last_int(ctl_h, "stale_episodes"),
         "exit_status": rcs,
+        "monitor_errors": monitor.errors[:5] if monitor is not None else None,
     }
     print(json.dumps(fig, indent=2))
     if a.json:

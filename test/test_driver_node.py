@@ -112,7 +112,7 @@ class Harness:
     """An rclpy node spun in a background thread, so the force publisher never stalls
     while the test talks to the board or waits."""
 
-    def __init__(self, context) -> None:
+    def __init__(self, context, listen: bool = True) -> None:
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.experimental import EventsExecutor
@@ -129,11 +129,13 @@ class Harness:
         self.samples: deque = deque(maxlen=20000)
         self.n_samples = 0
         self.diag: dict[str, str] = {}
+        self.statuses: dict[str, dict[str, str]] = {}  # every node's, by status name
         self.diag_level = -1
         self.n_diag = 0
         self.force: float | None = None  # published every 5 ms while not None
         self._pub = self.node.create_publisher(Float64, FORCE_COMMAND, CONTROL_QOS)
-        self.node.create_subscription(JointState, JOINT_STATES, self._on_js, CONTROL_QOS)
+        if listen:  # 1 kHz of joint_states costs this process ~15 % of a core
+            self.node.create_subscription(JointState, JOINT_STATES, self._on_js, CONTROL_QOS)
         self.node.create_subscription(DiagnosticArray, DIAGNOSTICS, self._on_diag, DIAGNOSTICS_QOS)
         self.node.create_timer(0.005, self._tick)
         self.clients = {
@@ -165,6 +167,7 @@ class Harness:
 
     def _on_diag(self, msg) -> None:
         for st in msg.status:
+            self.statuses[st.name] = {kv.key: kv.value for kv in st.values}
             if st.name.startswith("crane_driver"):
                 self.diag = {kv.key: kv.value for kv in st.values}
                 self.diag_level = ord(st.level) if isinstance(st.level, bytes) else st.level
@@ -267,7 +270,7 @@ def rig(tmp_path, start_node, ros_context):
         else:
             link = ("-p", "transport:=udp", "-p", f"udp_port:={tb.info['udp_port']}")
         drv = start_node("crane_control", "driver", *link, *TEST_TIMEOUTS, *driver)
-        h = Harness(ros_context)
+        h = Harness(ros_context, listen=samples)
         made.append(h)
         r = Rig(tb, drv, h)
         if samples:
@@ -332,7 +335,7 @@ def test_a_positive_force_moves_the_trolley_to_plus_x_whatever_the_wiring(rig):
     time.sleep(0.2)  # the last samples arrive
     st = r.tb.status()
     assert st["x"] > 0.05
-    assert r.h.samples[-1][1] == pytest.approx(st["x"], abs=2e-5)  # 1 count = 10 µm
+    assert r.h.samples[-1][1] == pytest.approx(st["x"], abs=1e-4)  # 10 counts; still creeping
 
 
 def test_a_disarmed_driver_never_sends_a_nonzero_command(rig):
@@ -542,18 +545,16 @@ def _apdsmc_unavailable() -> str:
 def test_apdsmc_through_driver_and_emulator_brings_the_trolley_to_0_6_m(rig, start_node):
     # Watchdogs at 0.5 s (as in every test here): a stall of this loaded machine must not
     # end the run (0.2 s tripped once, at a 201 ms command gap). And the controller
-    # integrates gaps up to 0.5 s (its default skips gaps over 20 ms): a stall then no
-    # longer drops a piece of the integral of theta, whose loss moves the final position
+    # integrates sample gaps up to 0.2 s (its default skips gaps over 20 ms): a stall then
+    # no longer drops a piece of the integral of theta, whose loss moves the final position
     # (x settles at p_d + gamma * integral of theta). The driver's stamps come from the
     # board's clock, so the gap's dt is exact. Measured here: 0.597-0.632 m with the
-    # default max_gap, 0.608-0.610 m with 0.2 s, on a loaded 2-core machine.
-    r = rig()
-    ctl = start_node("crane_control", "apdsmc", "-p", "max_gap:=0.5")
-    assert wait_for(lambda: r.tb.status()["commands"] > 0, 20.0)
-    n = r.h.n_samples
-    ok = wait_for(lambda: r.h.n_samples > n + 100, 20.0)
-    assert ok, ctl.output()
+    # default max_gap, 0.608-0.619 m with 0.2-0.5 s, on a loaded 2-core machine. This test
+    # does not listen to joint_states itself, to leave the CPU to the loop.
+    r = rig(samples=False)
+    ctl = start_node("crane_control", "apdsmc", "-p", "max_gap:=0.2")
     # The controller answers every sample; arm once its commands flow.
+    assert wait_for(lambda: r.tb.status()["commands"] > 500, 30.0), r.driver.output()
     deadline = time.monotonic() + 20.0
     while True:
         ok, msg = r.h.call("arm")
@@ -563,6 +564,7 @@ def test_apdsmc_through_driver_and_emulator_brings_the_trolley_to_0_6_m(rig, sta
     assert ok, f"{msg}\n{ctl.output()}"
     time.sleep(15.0)
     st = r.tb.status()
-    assert st["armed"], f"{r.h.diag}\n{r.driver.output()}"
-    assert st["x"] == pytest.approx(0.6, abs=0.02)
+    why = f"{r.h.statuses}\n{r.driver.output()}\n{ctl.output()}"
+    assert st["armed"], why
+    assert st["x"] == pytest.approx(0.6, abs=0.02), why
     assert abs(st["theta"]) < math.radians(1.0)

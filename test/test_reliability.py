@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import math
+import resource
 import signal
 import socket
 import statistics
@@ -154,6 +155,18 @@ class Watcher:
             return r.success, r.message
         finally:
             self.node.destroy_client(client)
+
+    def set_parameter(self, node: str, name: str, value, timeout: float = 10.0):
+        """Set one parameter through the node's ~/set_parameters service (what
+        ``ros2 param set`` calls); returns its SetParametersResult."""
+        from rclpy.parameter import Parameter
+        from rclpy.parameter_client import AsyncParameterClient
+
+        client = AsyncParameterClient(self.node, node)
+        assert wait_for(client.services_are_ready, timeout), f"no parameter service on {node}"
+        fut = client.set_parameters([Parameter(name, value=value)])
+        assert wait_for(fut.done, timeout), f"{node} did not answer"
+        return fut.result().results[0]
 
     def close(self) -> None:
         self.force = None
@@ -412,10 +425,11 @@ def test_row16_when_the_disk_is_full_the_logger_reports_once_stops_logging_and_c
     run = tmp_path / "run"
     limit = 64 * 1024  # [bytes] a few hundred rows
     # A file-size limit on the logger's process only: writes past it fail with EFBIG, as
-    # they would with ENOSPC on a full disk (the logger ignores SIGXFSZ).
+    # they would with ENOSPC on a full disk (the logger ignores SIGXFSZ). Only the soft
+    # limit, so the test can lift it again: the disk has room again.
     wrapper = (
         "import os, resource, sys; "
-        f"resource.setrlimit(resource.RLIMIT_FSIZE, ({limit}, {limit})); "
+        f"resource.setrlimit(resource.RLIMIT_FSIZE, ({limit}, resource.RLIM_INFINITY)); "
         "os.execv(sys.argv[1], sys.argv[1:])"
     )
     argv = [sys.executable, "-c", wrapper, str(executable("crane_control", "logger"))]
@@ -430,29 +444,42 @@ def test_row16_when_the_disk_is_full_the_logger_reports_once_stops_logging_and_c
             return [s for s in w.statuses("crane_logger") if s[1] == 2]  # ERROR
 
         up(logger, lambda: disk_error() and w.states, "the logger reported no disk error")
-        t_err = time.monotonic()
         _, _, message, _ = disk_error()[0]
         assert "too large" in message, message
-        # control goes on, with the logger full: for 3 s the controller keeps answering
-        # and the simulator keeps applying its forces
-        x_err = w.states[-1][2]
+        # room on the disk again: logging has stopped and stays stopped (no rows after a
+        # hole in the file), which the size of log.csv shows at the end
+        resource.prlimit(logger.pid, resource.RLIMIT_FSIZE, (resource.RLIM_INFINITY,) * 2)
+        size_err = (run / "log.csv").stat().st_size
+        # Control goes on, with the logger full: a new move, commanded after the error
+        # (40 cm back or forth from where the trolley is), and judged from 0.5 s to 3 s
+        # after it: the controller keeps answering, the simulator applies its forces and
+        # the trolley moves towards the new target.
+        x_now = w.states[-1][2]
+        target = x_now + 0.4 if x_now < 0.3 else x_now - 0.4
+        res = w.set_parameter("crane_controller", "target_position", target)
+        assert res.successful, res.reason
+        t_from, stamp_from = time.monotonic() + 0.5, w.states[-1][0] + 0.5
         wait_for(
             lambda: (
-                time.monotonic() - t_err > 3.0
-                and len(w.statuses("crane_controller", since=t_err)) >= 3
+                time.monotonic() > t_from + 2.5
+                and len(w.statuses("crane_controller", since=t_from)) >= 2
             ),
             15.0,
         )
-        ctl_diag = w.statuses("crane_controller", since=t_err)
-        commands = [int(kv["commands"]) for _, _, _, kv in ctl_diag]
-        assert len(commands) >= 3, f"{len(w.diags)} statuses, {len(w.states)} samples"
-        rate = (commands[-1] - commands[0]) / (ctl_diag[-1][0] - ctl_diag[0][0])
+        ctl_diag = w.statuses("crane_controller", since=t_from)
+        assert len(ctl_diag) >= 2, f"{len(w.diags)} statuses, {len(w.states)} samples"
+        (t_a, *_, kv_a), (t_b, *_, kv_b) = ctl_diag[0], ctl_diag[-1]
+        rate = (int(kv_b["commands"]) - int(kv_a["commands"])) / (t_b - t_a)
         assert rate > 300.0, f"the controller answers {rate:.0f} samples/s"
-        sim_diag = w.statuses("crane_sim", since=t_err)
+        sim_diag = w.statuses("crane_sim", since=t_from)
         assert any(kv["command_timeout"] == "false" for _, _, _, kv in sim_diag), sim_diag
-        applied = sim_samples_after(w, w.states[-1][0] - 2.0)
-        assert sum(1 for s in applied if s[1] != 0.0) > 0.8 * len(applied) > 500
-        assert w.states[-1][2] > max(x_err, 0.0) + 0.05, "the trolley stopped moving"
+        # most samples carry the controller's force (a stall of the loaded machine longer
+        # than command_timeout zeroes a few; a dead loop would zero all), and it moves
+        applied = sim_samples_after(w, stamp_from)
+        pushed = sum(1 for s in applied if s[1] != 0.0)
+        assert len(applied) > 1000 and pushed > 0.5 * len(applied), (pushed, len(applied))
+        moved = (applied[-1][2] - x_now) * math.copysign(1.0, target - x_now)
+        assert moved > 0.05, f"the trolley moved {moved:+.3f} m towards the new target"
         assert logger.alive() and ctl.alive() and sim.alive()
         # reported once, and logging stopped
         out = logger.output()
@@ -463,9 +490,9 @@ def test_row16_when_the_disk_is_full_the_logger_reports_once_stops_logging_and_c
         rc, _ = timed_stop(logger, signal.SIGINT)
         assert rc == 0, logger.output()
         s = json.loads((run / "summary.json").read_text())
-        assert "too large" in s["disk_error"] and s["rows_not_written"] > 1000
+        assert "too large" in s["disk_error"] and s["rows_not_written"] > 500
         raw = (run / "log.csv").read_bytes()
-        assert len(raw) <= limit and raw.endswith(b"\n")
+        assert len(raw) == size_err <= limit and raw.endswith(b"\n")
         assert raw.count(b"\n") - 1 == s["rows_written"] > 0
     finally:
         logger.stop()

@@ -44,7 +44,7 @@ from crane_msgs_py.params import (
     float_descriptor,
     string_descriptor,
 )
-from crane_msgs_py.qos import CONTROL_QOS, DIAGNOSTICS_QOS, LOGGING_QOS
+from crane_msgs_py.qos import CONTROL_QOS, DIAGNOSTICS_QOS, RECORD_QOS
 from crane_msgs_py.runtime import StartupError, run_nodes
 from crane_msgs_py.topics import (
     CONTROLLER_STATE,
@@ -414,7 +414,7 @@ class ControllerNode(Node):
         self._force_pub = self.create_publisher(Float64, FORCE_COMMAND, CONTROL_QOS)
         # A deep writer history (1000 records, 1 s at 1 kHz): with depth 10 a logger that
         # stalls for 10 ms (disk, a loaded machine) would lose records at the writer.
-        self._state_pub = self.create_publisher(Float64MultiArray, CONTROLLER_STATE, LOGGING_QOS)
+        self._state_pub = self.create_publisher(Float64MultiArray, CONTROLLER_STATE, RECORD_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
         self._reset_srv = self.create_service(Trigger, "~/reset", self._on_reset)
         steady = Clock(clock_type=ClockType.STEADY_TIME)

@@ -41,7 +41,7 @@ from crane_control.csvlog import (
 )
 from crane_msgs_py.convert import CONTROLLER_STATE_HEADER, stamp_to_seconds
 from crane_msgs_py.params import LiveParameters, float_descriptor, string_descriptor
-from crane_msgs_py.qos import DIAGNOSTICS_QOS, LOGGING_QOS
+from crane_msgs_py.qos import DIAGNOSTICS_QOS, LOGGING_QOS, RECORD_QOS
 from crane_msgs_py.runtime import StartupError, run_nodes
 from crane_msgs_py.topics import (
     CONTROLLER_STATE,
@@ -169,7 +169,7 @@ class CraneLogger(Node):
         self._error_reported = False
 
         self.create_subscription(
-            Float64MultiArray, CONTROLLER_STATE, self._on_record, LOGGING_QOS, raw=True
+            Float64MultiArray, CONTROLLER_STATE, self._on_record, RECORD_QOS, raw=True
         )
         # joint_states with the logger's deep queue too (compatible with the plant's
         # CONTROL_QOS publisher): a depth-10 reader would drop samples in a 150 ms pause.

@@ -43,3 +43,14 @@ CLOCK_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 """/clock in lock-step mode."""
+
+RECORD_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+"""controller_state, publisher and logger. Transient-local: a logger whose subscription
+matches late (discovery under load takes more than the simulator's settling time) still
+receives the first records, up to 1 s of them at 1 kHz, so a run's log starts at seq 0.
+A volatile subscriber (a test, a plotting tool) is compatible with it."""

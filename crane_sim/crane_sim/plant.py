@@ -383,8 +383,9 @@ class AnswerTiming:
         self.samples = 0
         self.samples_before_first_answer = 0
         self.judged = 0  # samples published after the first answer (each judges its predecessor)
-        self.first_mono_ns: int | None = None  # first sample after the first answer
+        self.first_mono_ns: int | None = None  # first sample
         self.last_mono_ns: int | None = None  # latest sample
+        self.last_answer_ns = 0  # latest answer (0: none yet)
         self._pending_ns: int | None = None
 
     def published(self, mono_ns: int, late_ns: int | None = None) -> None:
@@ -392,21 +393,27 @@ class AnswerTiming:
             self.judged += 1
             if self._pending_ns is not None:
                 self.missed += 1
-            if self.first_mono_ns is None:
-                self.first_mono_ns = mono_ns
         else:
             self.samples_before_first_answer += 1
+            if self.first_mono_ns is None:
+                self.first_mono_ns = mono_ns
         self._pending_ns = mono_ns
         self.last_mono_ns = mono_ns
         self.samples += 1
         if late_ns is not None:
             self.lateness.add(late_ns)
 
+    @property
+    def pending(self) -> bool:
+        """The latest sample is not answered yet."""
+        return self._pending_ns is not None
+
     def answered(self, mono_ns: int) -> None:
         t = self._pending_ns
         if t is None:
             return  # a second command for the same sample, or one before any sample
         self._pending_ns = None
+        self.last_answer_ns = mono_ns
         self.rtt.add(mono_ns - t)
         self.answers += 1
 
@@ -416,10 +423,10 @@ class AnswerTiming:
         return self.rtt.percentile_us(q)
 
     def rate_hz(self) -> float:
-        """Samples per second since the first answer (nan before two such samples)."""
+        """Samples per second of wall time, first to latest (nan before two samples)."""
         if self.first_mono_ns is None or self.last_mono_ns == self.first_mono_ns:
             return math.nan
-        return (self.judged - 1) * 1e9 / (self.last_mono_ns - self.first_mono_ns)
+        return (self.samples - 1) * 1e9 / (self.last_mono_ns - self.first_mono_ns)
 
     def summary(self) -> dict[str, float]:
         late = self.lateness

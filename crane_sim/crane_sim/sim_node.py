@@ -30,7 +30,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import time
+from collections.abc import Callable
 from dataclasses import fields
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -66,8 +68,66 @@ CATCH_UP_STEPS_PER_TICK = 4
 off at a few times real time instead of in one burst, which would overflow the depth-10
 queues of subscribers that were paused too, and gives the controller a chance to answer."""
 
+CATCH_UP_WAIT_NS = 500_000
+"""Realtime catch-up [ns]: a sample whose deadline has passed while the previous sample
+is still unanswered waits for that answer, but at most this long after the previous
+sample could go. On time (deadlines 1 ms apart) this never delays a sample; behind
+schedule (after a pause of the machine) the backlog is worked off at the round-trip rate
+with every step using its own answer, and at 1 / CATCH_UP_WAIT (2x real time) when no
+controller answers, never in one burst that would overflow depth-10 queues."""
+
+
+class RealtimePacer:
+    """When the realtime samples go out: on their deadlines, and behind schedule as fast as
+    the answers allow (:data:`CATCH_UP_WAIT_NS`).
+
+    ``pacer(now_ns)`` makes the steps that may go at ``now_ns`` (monotonic), at most
+    :data:`CATCH_UP_STEPS_PER_TICK` per call, by calling ``step(late_ns)`` (which makes and
+    publishes one step, calling ``timing.published``; ``late_ns`` is how long after its
+    deadline it began), and returns the monotonic time [ns] at which to call it again.
+    Call it again at once when an answer arrives behind schedule. A sample may go at
+    ``max(deadline, t)``, ``t`` being when the previous sample was answered, or, while it is
+    unanswered, when the previous one could go plus the wait: measured on that schedule,
+    not on when the caller woke, so a late wake-up costs no rate. Shared by the simulator
+    and ``scripts/bench_floor.py``, so the floor is paced exactly like the suite.
+    """
+
+    def __init__(
+        self,
+        clock: SampleClock,
+        timing: AnswerTiming,
+        step: Callable[[int], None],
+        wait_ns: int = CATCH_UP_WAIT_NS,
+        burst: int = CATCH_UP_STEPS_PER_TICK,
+    ) -> None:
+        self.clock = clock
+        self.timing = timing
+        self.step = step
+        self.wait_ns = wait_ns
+        self.burst = burst
+        self._could_go = 0  # [ns] when the previous sample could go
+
+    def __call__(self, now: int) -> int:
+        clock, timing = self.clock, self.timing
+        for _ in range(self.burst):
+            if not clock.due(now):
+                return clock.deadline_ns()
+            deadline = clock.deadline_ns()
+            if timing.pending:
+                t = self._could_go + self.wait_ns
+            else:
+                t = timing.last_answer_ns
+            t = t if t > deadline else deadline
+            if now < t:
+                return t
+            self.step(now - deadline)
+            self._could_go = t
+        return now  # more are due: again after one callback
+
+
 DEFAULT_TICKS_PER_STEP = 2
-"""Realtime: default of ``ticks_per_step`` (``scripts/bench_floor.py`` paces the same way)."""
+"""Realtime: default of ``ticks_per_step`` (the tick timer, used only when no
+:func:`crane_msgs_py.runtime.run_nodes` loop paces the node)."""
 
 LOCKSTEP_POLL_S = 0.01
 """How often lock-step mode checks for matched peers before its first state [s]."""
@@ -76,6 +136,8 @@ LOCKSTEP_SETTLE_S = 0.25
 """Lock-step waits this long after both peers matched before publishing state 0 [s]: our
 side matching the controller's force publisher does not prove the controller's side has
 matched us yet, and a force sent before that would be lost (and the loop would stall)."""
+
+_BURST = os.environ.get("CRANE_CATCHUP") == "burst"
 
 DIAGNOSTICS_PERIOD_S = 1.0
 """Period of /diagnostics [s]."""
@@ -146,6 +208,7 @@ class CraneSimNode(Node):
         self._published = 0
         self._last_stamp_s = 0.0
         self.timing = AnswerTiming()
+        self._pacer = RealtimePacer(self._samples, self.timing, self._step)
 
         self._lockstep = self._mode == "lockstep"
         self._lockstep_started = False
@@ -335,7 +398,33 @@ class CraneSimNode(Node):
 
     # --- realtime -------------------------------------------------------------------------
 
+    def take_pacing(self) -> Callable[[int], int] | None:
+        """Called by :func:`crane_msgs_py.runtime.run_nodes` before it spins: in realtime
+        mode the loop paces the steps (one wake-up per step instead of two per tick of the
+        timer); the tick timer is then dropped. Lock-step is paced by the answers."""
+        if self._lockstep or os.environ.get("CRANE_PACING") == "timer":
+            return None
+        self._tick_timer.cancel()
+        self.destroy_timer(self._tick_timer)
+        self._tick_timer = None
+        return self._pace
+
+    def _pace(self, now: int) -> int:
+        clock = self._samples
+        if not clock.started:
+            clock.start(now, self._system.now().nanoseconds)
+        return self._pacer(now)
+
+    def _step(self, late_ns: int) -> None:
+        self._publish_sample(self._plant.advance(), late_ns)
+
     def _tick(self) -> None:
+        """The tick timer (when no loop paces the node, e.g. another executor spins it)."""
+        if _BURST:
+            return self._tick_burst()
+        self._pace(time.monotonic_ns())
+
+    def _tick_burst(self) -> None:
         now = time.monotonic_ns()
         clock = self._samples
         if not clock.started:
@@ -380,17 +469,21 @@ class CraneSimNode(Node):
     # --- callbacks ------------------------------------------------------------------------
 
     def _on_force(self, msg: Float64) -> None:
-        self.timing.answered(time.monotonic_ns())
+        now = time.monotonic_ns()
+        self.timing.answered(now)
         if not self._plant.command(msg.data):
             self.get_logger().warning(
                 f"ignored a non-finite force_command ({msg.data!r}); holding "
                 f"{self._plant.held_force:g} N",
                 throttle_duration_sec=1.0,
             )
-        if self._lockstep and self._lockstep_started and not self.finished:
-            # the answer to the state just published: step with it (a non-finite answer
-            # counts as the answer; the previous force is held)
-            self._lockstep_publish()
+        if self._lockstep:
+            if self._lockstep_started and not self.finished:
+                # the answer to the state just published: step with it (a non-finite answer
+                # counts as the answer; the previous force is held)
+                self._lockstep_publish()
+        elif not _BURST and self._samples.started and self._samples.deadline_ns() <= now:
+            self._pace(now)  # behind schedule: the answer releases the next step at once
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response):
         self._plant.reset()
@@ -518,11 +611,12 @@ class CraneSimNode(Node):
         started = self._lockstep_started if self._lockstep else self._samples.started
         if self._plant is None or not started:
             return
+        timing = self.timing.summary()  # the paced samples, not the final one
         self._publish_sample(self._plant.stop())
         self._js_pub.wait_for_all_acked(Duration(seconds=FINAL_ACK_TIMEOUT_S))
         self.get_logger().info("stopped: applied 0 N, published the final state")
         # One machine-readable line for scripts/bench and scripts/soak.
-        summary = {**self.timing.summary(), "steps": self._plant.steps_total}
+        summary = {**timing, "steps": self._plant.steps_total}
         print("LOOP_TIMING " + json.dumps(summary), flush=True)
 
 
