@@ -4,19 +4,21 @@ Same message types, QoS, executor, spin loop and pacing as the suite, with no mo
 law and no logging: what rclpy costs by itself on this machine. ``scripts/bench`` runs it
 and compares the suite to it.
 
-- ``ping`` plays the plant: a steady-clock timer paced exactly like the simulator's
-  realtime mode (:class:`crane_sim.plant.SampleClock`, ``DEFAULT_TICKS_PER_STEP`` ticks per
-  step, the same catch-up), one ``JointState`` per step built by the simulator's
-  ``JointStateWriter`` on ``CONTROL_QOS``; it times the answers with the simulator's own
+- ``ping`` plays the plant: paced exactly like the simulator's realtime mode (the
+  :func:`crane_msgs_py.runtime.run_nodes` loop calls the simulator's
+  :class:`crane_sim.sim_node.RealtimePacer` on a :class:`crane_sim.plant.SampleClock`),
+  one ``JointState`` per step built by the simulator's ``JointStateWriter`` on
+  ``CONTROL_QOS``; it times the answers with the simulator's own
   :class:`crane_sim.plant.AnswerTiming`, so the figures mean exactly what the suite's do.
 - ``echo`` plays the controller: every ``JointState`` (deserialised by rclpy, as the
   controller's is) is answered with one ``Float64``.
 - Both run through :func:`crane_msgs_py.runtime.run_nodes` (EventsExecutor, the suite's
   spin loop and signal handling). ``inprocess`` runs both nodes on one executor.
 
-``ping`` prints ``FLOOR_START`` when it publishes its first sample and, when stopped with
-SIGINT/SIGTERM (or after ``--duration`` seconds of samples), one line
-``FLOOR_TIMING {json}`` with the fields of the simulator's ``LOOP_TIMING`` line.
+``ping`` prints ``FLOOR_START`` when both directions are matched and it starts
+publishing, and, when stopped with SIGINT/SIGTERM (or after ``--duration`` seconds of
+samples), one line ``FLOOR_TIMING {json}`` with the fields of the simulator's
+``LOOP_TIMING`` line.
 
     python bench_floor.py echo &                       # one process each, as scripts/bench does
     python bench_floor.py ping --duration 60
@@ -27,7 +29,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 
@@ -42,8 +43,6 @@ from crane_msgs_py.qos import CONTROL_QOS
 from crane_msgs_py.runtime import run_nodes
 from crane_sim.plant import AnswerTiming, SampleClock
 from crane_sim.sim_node import CATCH_UP_STEPS_PER_TICK, DEFAULT_TICKS_PER_STEP, RealtimePacer
-
-_BURST = os.environ.get("CRANE_CATCHUP") == "burst"
 
 SETTLE_S = 0.25
 """After both directions matched, wait this long before the first sample (as lock-step)."""
@@ -117,8 +116,6 @@ class Ping(Node):
     # with a sample counter where the simulator steps its model.
 
     def take_pacing(self):
-        if os.environ.get("CRANE_PACING") == "timer":
-            return None
         self._paced_by_loop = True
         return self._pace
 
@@ -140,24 +137,12 @@ class Ping(Node):
         self.timing.published(time.monotonic_ns(), late_ns)
 
     def _tick(self) -> None:
-        if _BURST:
-            return self._tick_burst()
         self._pace(time.monotonic_ns())
-
-    def _tick_burst(self) -> None:
-        now = time.monotonic_ns()
-        clock = self._clock
-        if not clock.started:
-            clock.start(now, time.time_ns())
-        for _ in range(clock.due(now)):
-            self._step(now - clock.deadline_ns())
-        if self._limit and self.timing.samples >= self._limit:
-            self.finished = True
 
     def _on_force(self, _m: Float64) -> None:
         now = time.monotonic_ns()
         self.timing.answered(now)
-        if not _BURST and self._clock.started and self._clock.deadline_ns() <= now:
+        if self._clock.started and self._clock.deadline_ns() <= now:
             self._pace(now)
 
     def on_shutdown(self) -> None:
@@ -169,11 +154,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("role", choices=("ping", "echo", "inprocess"))
     p.add_argument("--duration", type=float, default=0.0, help="[s] of samples; 0: until stopped")
     p.add_argument("--rate", type=float, default=1000.0, help="[Hz] (1000)")
-    p.add_argument("--ticks-per-step", type=int, default=DEFAULT_TICKS_PER_STEP)
     a, ros_args = p.parse_known_args(argv)
 
     def ping() -> Ping:
-        return Ping(a.rate, a.ticks_per_step, a.duration)
+        return Ping(a.rate, DEFAULT_TICKS_PER_STEP, a.duration)
 
     factories = {"ping": [ping], "echo": [Echo], "inprocess": [Echo, ping]}[a.role]
     return run_nodes(factories, [sys.argv[0], *ros_args])

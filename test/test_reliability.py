@@ -414,6 +414,34 @@ def test_row09_huge_or_non_finite_samples_never_push_p_hat_beyond_its_limit_nor_
     assert largest == 2.0  # the inputs did push it to the bound
 
 
+@pytest.mark.xfail(
+    strict=True,
+    reason="known bug (reported): a finite but absurd sample is accepted and winds up the "
+    "integral of theta for good; remove this marker when it is rejected or bounded",
+)
+def test_known_bug_one_absurd_but_finite_sample_does_not_pin_the_force_at_max_force():
+    # Not a row of issue 8, next to rows 1 and 9: an encoder glitch reports theta = 1e300
+    # rad once. The node validates the sample (crane_state_from_joint_state) and runs the
+    # loop, as here. P_hat stays bounded (row 9), the force within max_force (row 8), but
+    # APD-SMC's integral of theta becomes ~1e297 and the force stays at +max_force: on
+    # the pure model the trolley runs off to 238 m in 18 s.
+    from crane_msgs_py.state import state_from_arrays
+    from crane_sim.model import REST, rk4_step
+
+    loop, plant, s = ControlLoop(APDSMCLaw()), CraneParams(), REST
+    names = ("trolley", "payload_swing")
+    for k in range(20_000):
+        theta = 1e300 if k == 2000 else s.theta
+        st, _ = state_from_arrays(k * 1e-3 + 1.0, names, (s.x, theta), (s.x_dot, s.theta_dot))
+        f = (
+            0.0
+            if st is None
+            else loop.step(PlantState(*st[1:5]), lockstep_stamp_ns(k, 1e-3)).force
+        )
+        s = rk4_step(s, f, 1e-3, plant)
+    assert abs(s.x - 0.6) < 0.05, f"the trolley ended at {s.x:.1f} m"
+
+
 # --- row 16: disk full while logging, control goes on -----------------------------------------
 
 

@@ -1,13 +1,20 @@
 """In-process bringup: simulator, controller and logger on ONE executor in one process.
 
-The same three node classes the separate executables run (:class:`crane_sim.sim_node.
-CraneSimNode`, :class:`crane_control.controller_node.ControllerNode` with ``law``
-defaulting to ``apdsmc``, :class:`crane_control.logger_node.CraneLogger`), created in that
-order by :func:`crane_msgs_py.runtime.run_nodes` on one events executor, with the same
-signal handling: SIGINT/SIGTERM stops all three, each node's ``on_shutdown`` runs while
-publishing still works (logger first in the list, so it closes its run folder last... see
-the order below), and the process exits 0. The logger's ``duration`` ends the run as it
-does for ``scripts/experiment``.
+The same three node classes the separate executables run (the logger
+:class:`crane_control.logger_node.CraneLogger`, the controller
+:class:`crane_control.controller_node.ControllerNode` with ``law`` defaulting to
+``apdsmc``, the simulator :class:`crane_sim.sim_node.CraneSimNode`), created in that order
+by :func:`crane_msgs_py.runtime.run_nodes` on one events executor, with the same signal
+handling: SIGINT/SIGTERM stops all three within about 50 ms, each node's ``on_shutdown``
+runs while publishing still works, in reverse order (the simulator publishes its final
+0 N state, the controller its zero force, then the logger closes its run folder; in this
+one thread the logger does not see those two last messages), and the process exits 0.
+The logger's ``duration`` ends the run as it does for ``scripts/experiment``
+(``scripts/experiment --in-process`` runs this module).
+
+Why: the nodes then exchange every message inside one Fast DDS participant on one thread,
+so a control step costs about a tenth of the thread wake-ups of three processes (which is
+what CPU goes into on these VMs), and the round trip halves; see docs/performance.md.
 
 Parameters come from the command line as for the separate processes. All three nodes
 read the same ``--ros-args``: a params file's ``crane_sim:``, ``crane_controller:`` and
@@ -19,8 +26,8 @@ node that declares that parameter unless it names its node::
         -p crane_logger:output_dir:=runs/x -p crane_logger:duration:=20.0 \\
         -p crane_sim:mode:=realtime
 
-Topics still go through the middleware (rclpy has no intra-process shortcut); Fast DDS
-delivers them inside the one participant, which is what makes the round trip shorter.
+Topics still go through the middleware (rclpy has no intra-process shortcut), so the
+nodes, their parameters, services and topics look exactly as with three processes.
 """
 
 from __future__ import annotations

@@ -7,11 +7,16 @@ lock-step mode) per the contract of ``crane_msgs_py``. See ``docs/sim.md``.
 Modes (parameter ``mode``, read-only)
 -------------------------------------
 ``realtime``
-    Steps on the wall clock. A steady-clock timer ticks ``ticks_per_step`` times per step
-    (default 2) and each tick makes the steps whose deadline has passed (at most
-    :data:`CATCH_UP_STEPS_PER_TICK`), so a late or missed tick is caught up and the average
-    rate is the configured one. The stamp of sample ``n`` is the system
-    time of the first tick plus ``n * dt``, so stamps are exactly ``dt`` apart. When the
+    Steps on the wall clock: sample ``n`` is due ``n * dt`` after the first step. Run by
+    :func:`crane_msgs_py.runtime.run_nodes` (the executables, the in-process bringup), the
+    executor loop itself waits for each deadline (:meth:`CraneSimNode.take_pacing`: one
+    wake-up per step); spun by any other executor, a steady-clock timer ticking
+    ``ticks_per_step`` times per step (default 2) makes the same decisions. Behind
+    schedule (a late wake-up, a pause of the machine) the backlog is caught up as fast as
+    the controller answers, each step with its own answer, and at twice real time when no
+    answer comes (:class:`RealtimePacer`), so the average rate is the configured one. The
+    stamp of sample ``n`` is the system time of the first step plus ``n * dt``, so stamps
+    are exactly ``dt`` apart. When the
     loop falls more than ``max_catch_up`` seconds behind (a long pause of the machine), the
     backlog is not simulated: the plant freezes for the pause, one overrun is counted, and
     the stamps jump by the skipped time, so they keep tracking the wall clock.
@@ -30,7 +35,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import time
 from collections.abc import Callable
 from dataclasses import fields
@@ -64,9 +68,8 @@ from crane_sim.model import PARAM_UNITS, CraneParams, PayloadPulse, PlantState
 from crane_sim.plant import MODES, AnswerTiming, Plant, SampleClock, validate_settings
 
 CATCH_UP_STEPS_PER_TICK = 4
-"""Realtime: at most this many steps per timer tick. A backlog (after a pause) is worked
-off at a few times real time instead of in one burst, which would overflow the depth-10
-queues of subscribers that were paused too, and gives the controller a chance to answer."""
+"""Realtime: at most this many steps per pacing decision (a call of the loop's pacing or
+one timer tick); the catch-up rule of :data:`CATCH_UP_WAIT_NS` spaces them."""
 
 CATCH_UP_WAIT_NS = 500_000
 """Realtime catch-up [ns]: a sample whose deadline has passed while the previous sample
@@ -88,8 +91,10 @@ class RealtimePacer:
     Call it again at once when an answer arrives behind schedule. A sample may go at
     ``max(deadline, t)``, ``t`` being when the previous sample was answered, or, while it is
     unanswered, when the previous one could go plus the wait: measured on that schedule,
-    not on when the caller woke, so a late wake-up costs no rate. Shared by the simulator
-    and ``scripts/bench_floor.py``, so the floor is paced exactly like the suite.
+    not on when the caller woke, so a late wake-up costs no rate (the schedule is never
+    more than one wait behind the clock, so a long stall does not release a burst).
+    Shared by the simulator and ``scripts/bench_floor.py``, so the floor is paced exactly
+    like the suite.
     """
 
     def __init__(
@@ -121,7 +126,10 @@ class RealtimePacer:
             if now < t:
                 return t
             self.step(now - deadline)
-            self._could_go = t
+            # on the schedule, but never more than one wait behind: after a long stall
+            # the backlog must not burst out unanswered (depth-10 queues)
+            lag = now - self.wait_ns
+            self._could_go = t if t > lag else lag
         return now  # more are due: again after one callback
 
 
@@ -136,8 +144,6 @@ LOCKSTEP_SETTLE_S = 0.25
 """Lock-step waits this long after both peers matched before publishing state 0 [s]: our
 side matching the controller's force publisher does not prove the controller's side has
 matched us yet, and a force sent before that would be lost (and the loop would stall)."""
-
-_BURST = os.environ.get("CRANE_CATCHUP") == "burst"
 
 DIAGNOSTICS_PERIOD_S = 1.0
 """Period of /diagnostics [s]."""
@@ -281,8 +287,8 @@ class CraneSimNode(Node):
             "ticks_per_step",
             DEFAULT_TICKS_PER_STEP,
             int_descriptor(
-                "realtime: pacing timer ticks per step (more: steps closer to their deadline, "
-                "more CPU)",
+                "realtime, only when another executor than run_nodes' loop spins the node: "
+                "pacing timer ticks per step (more: steps closer to their deadline, more CPU)",
                 "ticks",
                 1,
                 10,
@@ -402,7 +408,7 @@ class CraneSimNode(Node):
         """Called by :func:`crane_msgs_py.runtime.run_nodes` before it spins: in realtime
         mode the loop paces the steps (one wake-up per step instead of two per tick of the
         timer); the tick timer is then dropped. Lock-step is paced by the answers."""
-        if self._lockstep or os.environ.get("CRANE_PACING") == "timer":
+        if self._lockstep:
             return None
         self._tick_timer.cancel()
         self.destroy_timer(self._tick_timer)
@@ -419,20 +425,9 @@ class CraneSimNode(Node):
         self._publish_sample(self._plant.advance(), late_ns)
 
     def _tick(self) -> None:
-        """The tick timer (when no loop paces the node, e.g. another executor spins it)."""
-        if _BURST:
-            return self._tick_burst()
+        """The tick timer (when no run_nodes loop paces the node, e.g. another executor
+        spins it): the same pacing, decided ``ticks_per_step`` times per step."""
         self._pace(time.monotonic_ns())
-
-    def _tick_burst(self) -> None:
-        now = time.monotonic_ns()
-        clock = self._samples
-        if not clock.started:
-            clock.start(now, self._system.now().nanoseconds)
-        plant = self._plant
-        for _ in range(clock.due(now)):
-            late = now - clock.deadline_ns()
-            self._publish_sample(plant.advance(), late)
 
     # --- lockstep -------------------------------------------------------------------------
 
@@ -482,7 +477,7 @@ class CraneSimNode(Node):
                 # the answer to the state just published: step with it (a non-finite answer
                 # counts as the answer; the previous force is held)
                 self._lockstep_publish()
-        elif not _BURST and self._samples.started and self._samples.deadline_ns() <= now:
+        elif self._samples.started and self._samples.deadline_ns() <= now:
             self._pace(now)  # behind schedule: the answer releases the next step at once
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response):
@@ -597,6 +592,8 @@ class CraneSimNode(Node):
             ("rtt_p50_us", f"{tm.percentile_us(50):.0f}"),
             ("rtt_p99_us", f"{tm.percentile_us(99):.0f}"),
             ("missed_updates", str(tm.missed)),
+            ("missed_pct", f"{100.0 * tm.missed / max(1, tm.judged):.3f}"),
+            ("late_p99_us", f"{tm.lateness.percentile_us(99):.0f}"),
         ]
         status.values = [KeyValue(key=k, value=val) for k, val in pairs]
         msg = DiagnosticArray()
