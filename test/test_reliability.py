@@ -414,12 +414,7 @@ def test_row09_huge_or_non_finite_samples_never_push_p_hat_beyond_its_limit_nor_
     assert largest == 2.0  # the inputs did push it to the bound
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known bug (reported): a finite but absurd sample is accepted and winds up the "
-    "integral of theta for good; remove this marker when it is rejected or bounded",
-)
-def test_known_bug_one_absurd_but_finite_sample_does_not_pin_the_force_at_max_force():
+def test_one_absurd_but_finite_sample_does_not_pin_the_force_at_max_force():
     # Not a row of issue 8, next to rows 1 and 9: an encoder glitch reports theta = 1e300
     # rad once. The node validates the sample (crane_state_from_joint_state) and runs the
     # loop, as here. P_hat stays bounded (row 9), the force within max_force (row 8), but

@@ -48,6 +48,13 @@ class JointIndex(NamedTuple):
     swing: int
 
 
+MAX_ABS_POSITION = 1.0e3
+"""Largest |x| [m] a sample may report; beyond it the sample is implausible."""
+MAX_ABS_SPEED = 1.0e3
+"""Largest |x_dot| [m/s] and |theta_dot| [rad/s] a sample may report."""
+MAX_ABS_SWING = math.pi
+"""Largest |theta| [rad]: a payload on a cable cannot swing past straight up."""
+
 _CANONICAL = list(JOINT_NAMES)
 _CANONICAL_INDEX = JointIndex(0, 1)
 
@@ -98,7 +105,8 @@ def state_from_arrays(
 
     Checks, in order: the two joints are present (matched by name), ``position`` and
     ``velocity`` have one entry per name, ``effort`` is empty or has one entry per name,
-    and every value used (stamp, x, x_dot, theta, theta_dot, force) is finite.
+    every value used (stamp, x, x_dot, theta, theta_dot, force) is finite, and plausible:
+    |theta| <= pi, |x| <= 1e3 m, |x_dot|, |theta_dot| <= 1e3.
 
     Returns
     -------
@@ -138,4 +146,15 @@ def state_from_arrays(
             if not isf(v)
         ]
         return None, "non-finite value" + ("s " if len(bad) > 1 else " ") + ", ".join(bad)
+    # Finite but absurd values (a glitch, a wrong scale) are rejected too: one of them fed
+    # to a law with an integrator (APD-SMC's int(theta)) would pin the force for good.
+    if abs(theta) > MAX_ABS_SWING:
+        return None, f"implausible {JOINT_SWING}.position {theta!r} rad (|theta| <= pi)"
+    if abs(x) > MAX_ABS_POSITION:
+        return None, f"implausible {JOINT_TROLLEY}.position {x!r} m (|x| <= {MAX_ABS_POSITION:g})"
+    if abs(x_dot) > MAX_ABS_SPEED or abs(theta_dot) > MAX_ABS_SPEED:
+        return None, (
+            f"implausible velocity ({JOINT_TROLLEY} {x_dot!r} m/s, {JOINT_SWING} "
+            f"{theta_dot!r} rad/s; each |v| <= {MAX_ABS_SPEED:g})"
+        )
     return CraneState(stamp, x, x_dot, theta, theta_dot, force), ""

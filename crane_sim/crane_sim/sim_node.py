@@ -148,7 +148,7 @@ matched us yet, and a force sent before that would be lost (and the loop would s
 DIAGNOSTICS_PERIOD_S = 1.0
 """Period of /diagnostics [s]."""
 
-FINAL_ACK_TIMEOUT_S = 0.5
+FINAL_ACK_TIMEOUT_S = 0.1
 """How long on_shutdown waits for subscribers to acknowledge the final sample [s]."""
 
 _CRANE_DESCRIPTIONS = {
