@@ -139,6 +139,53 @@ def progress(run: Path, t_wall: float, duration: float) -> str:
     )
 
 
+GRAPH_TIMEOUT_S = 60.0
+"""Longest wait for the logger and the controller to appear on the ROS graph [s]."""
+
+
+def wait_for_graph(procs: list[Proc], timeout: float) -> bool:
+    """Wait until the controller publishes controller_state and subscribes joint_states and
+    the logger subscribes both, as this process sees the graph.
+
+    The plant starts only then, so that under load (discovery can take seconds) the first
+    samples and records are not sent before the logger's subscriptions are matched: a lost
+    first record would shift a lock-step log against the pure model.
+    """
+    import rclpy
+    import rclpy.context
+    import rclpy.executors
+
+    from crane_msgs_py.topics import CONTROLLER_STATE, FORCE_COMMAND, JOINT_STATES
+
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx)
+    try:
+        node = rclpy.create_node("experiment_runner", context=ctx, start_parameter_services=False)
+        ex = rclpy.executors.SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if (
+                node.count_publishers("/" + CONTROLLER_STATE) >= 1
+                and node.count_subscribers("/" + CONTROLLER_STATE) >= 1
+                and node.count_subscribers("/" + JOINT_STATES) >= 2
+                and node.count_publishers("/" + FORCE_COMMAND) >= 1
+            ):
+                # the graph is what this process sees; give the nodes' own matching a moment
+                time.sleep(0.5)
+                return True
+            for p in procs:
+                if not p.alive():
+                    print(f"error: {p.name} exited during start-up (status {p.p.returncode}):")
+                    print(p.tail())
+                    return False
+            ex.spin_once(timeout_sec=0.05)
+        print(f"error: the logger and the controller did not appear within {timeout:.0f} s")
+        return False
+    finally:
+        ctx.try_shutdown()
+
+
 def main(argv: list[str]) -> int:
     a = parse_args(argv)
     stamp = dt.datetime.now().strftime("%Y%m%d-%H%M%S")
@@ -199,6 +246,8 @@ def main(argv: list[str]) -> int:
             node_logs / "controller.log",
         )
         procs.append(controller)
+        if not wait_for_graph([logger, controller], timeout=GRAPH_TIMEOUT_S):
+            return 1
         sim_extra = ["-p", f"mode:={mode}"]
         if a.lockstep:
             # Wait for the controller and the logger (both subscribe joint_states), so the

@@ -188,8 +188,7 @@ class ControlLoop:
                 return None
             c.clock_resets += 1  # accepted, so not counted as an old stamp
             restart = True
-        if self._backward:
-            self._backward = 0
+        self._backward = 0
         if restart:
             dt = 0.0
         else:
@@ -218,15 +217,6 @@ class ControlLoop:
         r.dt = dt
         r.force_raw = raw
         m = self.max_force
-        if raw - raw == 0.0 and -m <= raw <= m:  # finite and unsaturated: the common case
-            if self._nonfinite or r.nonfinite or self._saturating:
-                self._nonfinite = r.nonfinite = r.new_nonfinite_episode = False
-                self._saturating = False
-            r.force = raw
-            r.saturated = r.new_saturation_episode = False
-            c.steps += 1
-            self.last_force = raw
-            return r
         if raw - raw != 0.0:  # nan or +-inf (cheaper than math.isfinite on the hot path)
             c.nonfinite_forces += 1
             r.nonfinite = True

@@ -8,9 +8,7 @@ lock-step ROS run reproduces these numbers (the node tests check that to 1e-12).
 
 from __future__ import annotations
 
-import gc
 import math
-from array import array
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -94,39 +92,31 @@ def simulate(
     loop = ControlLoop(law, target=target, max_force=max_force, catch_law_errors=False)
     labels = law.labels
     nan_rec = (math.nan,) * len(labels)
-    # Flat arrays of doubles, extended per step and viewed by numpy once at the end: a
-    # numpy row write per step costs more than the law update, and even a list of tuples
-    # costs ~10 ms to convert for 20 s at 1 kHz (this loop is the offline real-time factor
-    # of scripts/bench). The values are the same doubles either way.
-    rows = array("d")
-    recs = array("d")
-    add_row, add_rec = rows.extend, recs.extend
+    # Lists of tuples, converted once at the end: a numpy row assignment per step costs
+    # more than the law update (this loop is the offline real-time factor of scripts/bench).
+    rows: list[tuple[float, ...]] = []
+    recs: list[tuple[float, ...]] = []
+    add_row, add_rec = rows.append, recs.append
     stamp0_ns = lockstep_stamp_ns(0, dt, t0)
     dt_ns = lockstep_stamp_ns(1, dt, t0) - stamp0_ns
     step = loop.step
     s = start
-    no_force = payload_force is None
-    gc_was_enabled = gc.isenabled()
-    gc.disable()  # only small float tuples are made here: no cycles to collect
-    try:
-        for k in range(n + 1):
-            if before_step is not None:
-                before_step(k, loop)
-            r = step(s, stamp0_ns + k * dt_ns)
-            if r is None:
-                f = f_raw = 0.0
-            else:
-                f, f_raw = r.force, r.force_raw
-            add_row((*s, f, f_raw))
-            cur = loop.law
-            add_rec(cur.record() if cur.labels is labels or cur.labels == labels else nan_rec)
-            if k < n:
-                s = rk4_step(s, f, dt, plant, 0.0 if no_force else payload_force(k * dt))
-    finally:
-        if gc_was_enabled:
-            gc.enable()
-    xs = np.frombuffer(rows, dtype=float).reshape(n + 1, 6)
-    rec = np.frombuffer(recs, dtype=float).reshape(n + 1, len(labels))
+    for k in range(n + 1):
+        if before_step is not None:
+            before_step(k, loop)
+        r = step(s, stamp0_ns + k * dt_ns)
+        if r is None:
+            f = f_raw = 0.0
+        else:
+            f, f_raw = r.force, r.force_raw
+        add_row((s.x, s.x_dot, s.theta, s.theta_dot, f, f_raw))
+        cur = loop.law
+        add_rec(cur.record() if cur.labels == labels else nan_rec)
+        if k < n:
+            f_d = payload_force(k * dt) if payload_force is not None else 0.0
+            s = rk4_step(s, f, dt, plant, f_d)
+    xs = np.array(rows, dtype=float)
+    rec = np.array(recs, dtype=float).reshape(n + 1, len(labels))
     return Trajectory(
         t=np.arange(n + 1) * dt,
         x=xs[:, 0],

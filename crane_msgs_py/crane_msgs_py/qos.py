@@ -48,9 +48,10 @@ RECORD_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=1000,
     reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    durability=DurabilityPolicy.VOLATILE,
 )
-"""controller_state, publisher and logger. Transient-local: a logger whose subscription
-matches late (discovery under load takes more than the simulator's settling time) still
-receives the first records, up to 1 s of them at 1 kHz, so a run's log starts at seq 0.
-A volatile subscriber (a test, a plotting tool) is compatible with it."""
+"""controller_state, publisher and logger: a deep writer history (1 s at 1 kHz) so a
+logger stalled by a VM pause is re-sent what it missed. Volatile on purpose: we tried
+transient-local (so a late-matching logger would get the first records) and Fast DDS then
+re-delivered history to a reader that had stalled, out of order; start-up order is handled
+instead by starting the plant only once the logger is on the graph (scripts/experiment)."""

@@ -152,12 +152,6 @@ def accelerations(
     return (a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det
 
 
-_rk4_last: tuple = (None, ())
-"""rk4_step's constants of the last CraneParams it saw (frozen, so identity is enough)."""
-_new_state = tuple.__new__
-"""PlantState without the Python-level ``__new__`` of a NamedTuple (one frame less)."""
-
-
 def rk4_step(
     state: PlantState, force: float, dt: float, p: CraneParams, f_d: float = 0.0
 ) -> PlantState:
@@ -167,69 +161,56 @@ def rk4_step(
     The four evaluations of :func:`accelerations` are written out inline: in Python the
     calls and parameter look-ups are a good part of the cost (2.1 us per step against
     2.8 us for :func:`rk4_step_reference`, ``python -m timeit``);
-    ``test_rk4_step_inlines_accelerations_exactly`` keeps the two forms identical. The
-    constants derived from ``p`` are kept from the previous call while ``p`` is the same
-    (frozen) object, and the result is built with ``tuple.__new__``: the same doubles, about
-    0.4 us less per step.
+    ``test_rk4_step_inlines_accelerations_exactly`` keeps the two forms identical.
     """
-    global _rk4_last
     x, v, th, w = state
-    last = _rk4_last  # one read: another thread may replace it, never half-way
-    if p is last[0]:
-        l, f0, inv_eps, krx, a11, mpl, a22, nmpgl, a1122, sin, cos, tanh, fabs = last[1]
-    else:
-        mx, mp, l, g = p.trolley_mass, p.payload_mass, p.cable_length, p.gravity
-        f0, inv_eps, krx = p.friction_coulomb, 1.0 / p.friction_epsilon, p.friction_k_rx
-        a11, mpl, a22 = mx + mp, mp * l, mp * l * l
-        nmpgl = -(mp * g * l)
-        a1122 = a11 * a22
-        sin, cos, tanh, fabs = math.sin, math.cos, math.tanh, abs
-        _rk4_last = (p, (l, f0, inv_eps, krx, a11, mpl, a22, nmpgl, a1122, sin, cos, tanh, fabs))
+    mx, mp, l, g = p.trolley_mass, p.payload_mass, p.cable_length, p.gravity
+    f0, inv_eps, krx = p.friction_coulomb, 1.0 / p.friction_epsilon, p.friction_k_rx
+    a11, mpl, a22 = mx + mp, mp * l, mp * l * l
+    mpgl = mp * g * l
     ext = force + f_d
     fdl = f_d * l
+    sin, cos, tanh = math.sin, math.cos, math.tanh
     h = 0.5 * dt
 
     # k1 at (th, v, w)
     s_, c_ = sin(th), cos(th)
-    b1 = ext - (f0 * tanh(v * inv_eps) - krx * fabs(v) * v) + mpl * w * w * s_
-    b2 = nmpgl * s_ + fdl * c_
+    b1 = ext - (f0 * tanh(v * inv_eps) - krx * abs(v) * v) + mpl * w * w * s_
+    b2 = -mpgl * s_ + fdl * c_
     a12 = mpl * c_
-    det = a1122 - a12 * a12
+    det = a11 * a22 - a12 * a12
     a1, al1 = (a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det
     # k2
     v2, w2, th2 = v + h * a1, w + h * al1, th + h * w
     s_, c_ = sin(th2), cos(th2)
-    b1 = ext - (f0 * tanh(v2 * inv_eps) - krx * fabs(v2) * v2) + mpl * w2 * w2 * s_
-    b2 = nmpgl * s_ + fdl * c_
+    b1 = ext - (f0 * tanh(v2 * inv_eps) - krx * abs(v2) * v2) + mpl * w2 * w2 * s_
+    b2 = -mpgl * s_ + fdl * c_
     a12 = mpl * c_
-    det = a1122 - a12 * a12
+    det = a11 * a22 - a12 * a12
     a2, al2 = (a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det
     # k3
     v3, w3, th3 = v + h * a2, w + h * al2, th + h * w2
     s_, c_ = sin(th3), cos(th3)
-    b1 = ext - (f0 * tanh(v3 * inv_eps) - krx * fabs(v3) * v3) + mpl * w3 * w3 * s_
-    b2 = nmpgl * s_ + fdl * c_
+    b1 = ext - (f0 * tanh(v3 * inv_eps) - krx * abs(v3) * v3) + mpl * w3 * w3 * s_
+    b2 = -mpgl * s_ + fdl * c_
     a12 = mpl * c_
-    det = a1122 - a12 * a12
+    det = a11 * a22 - a12 * a12
     a3, al3 = (a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det
     # k4
     v4, w4, th4 = v + dt * a3, w + dt * al3, th + dt * w3
     s_, c_ = sin(th4), cos(th4)
-    b1 = ext - (f0 * tanh(v4 * inv_eps) - krx * fabs(v4) * v4) + mpl * w4 * w4 * s_
-    b2 = nmpgl * s_ + fdl * c_
+    b1 = ext - (f0 * tanh(v4 * inv_eps) - krx * abs(v4) * v4) + mpl * w4 * w4 * s_
+    b2 = -mpgl * s_ + fdl * c_
     a12 = mpl * c_
-    det = a1122 - a12 * a12
+    det = a11 * a22 - a12 * a12
     a4, al4 = (a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det
 
     k = dt / 6.0
-    return _new_state(
-        PlantState,
-        (
-            x + k * (v + 2.0 * v2 + 2.0 * v3 + v4),
-            v + k * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
-            th + k * (w + 2.0 * w2 + 2.0 * w3 + w4),
-            w + k * (al1 + 2.0 * al2 + 2.0 * al3 + al4),
-        ),
+    return PlantState(
+        x + k * (v + 2.0 * v2 + 2.0 * v3 + v4),
+        v + k * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
+        th + k * (w + 2.0 * w2 + 2.0 * w3 + w4),
+        w + k * (al1 + 2.0 * al2 + 2.0 * al3 + al4),
     )
 
 
