@@ -26,6 +26,7 @@ setup(
             "apdsmc = crane_control.controller_node:main_apdsmc",
             "logger = crane_control.logger_node:main",
             "driver = crane_control.driver_node:main",
+            "bringup = crane_control.bringup:main",
         ]
     },
 )

@@ -173,16 +173,18 @@ def csv_rows(path: Path) -> int:
         return 0
 
 
-def measure_window(duration: float, procs: list[Proc], tick: Callable[[], None] | None = None):
+def measure_window(duration: float, procs: list[Proc], mover: TargetMover | None = None):
     time.sleep(WARMUP_S)
+    if mover is not None:
+        mover.start()
     win = CpuWindow({p.name: p.p.pid for p in procs})
     end = time.monotonic() + duration
     while time.monotonic() < end:
         dead = [p for p in procs if not p.alive()]
         if dead:
             raise RuntimeError(f"{dead[0].name} exited during the measurement:\n{dead[0].tail()}")
-        if tick is not None:
-            tick()
+        if mover is not None:
+            mover.tick()
         time.sleep(0.05)
     return win.close()
 
@@ -220,6 +222,10 @@ class TargetMover:
         self._client = AsyncParameterClient(self._node, "crane_controller")
         self._ex = make_executor("events", context=self._ctx)
         self._ex.add_node(self._node)
+        self.start()
+
+    def start(self) -> None:
+        """A new phase: the first move MOVE_PERIOD_S from now, counted from 0."""
         self._next = time.monotonic() + MOVE_PERIOD_S
         self._k = 0
         self.moves = 0
@@ -314,7 +320,7 @@ def run_suite(out: Path, duration: float, mover: TargetMover) -> dict:
         wait_for(
             lambda: csv_rows(run / "log.csv") > 0, START_TIMEOUT_S, procs, "the first logged row"
         )
-        win = measure_window(duration, procs, mover.tick)
+        win = measure_window(duration, procs, mover)
     finally:
         # the plant first (its LOOP_TIMING covers the loop), the logger last
         rcs = stop_all([sim, controller, logger])
@@ -346,7 +352,7 @@ def run_suite_inprocess(out: Path, duration: float, mover: TargetMover) -> dict:
             [bringup],
             "the first logged row",
         )
-        win = measure_window(duration, [bringup], mover.tick)
+        win = measure_window(duration, [bringup], mover)
     finally:
         rcs = stop_all([bringup])
     return _suite_result(bringup.log, run, win, rcs, mover.moves)

@@ -11,19 +11,11 @@ import sys
 import pandas as pd
 import pytest
 
+from crane_control.metrics import METRIC_KEYS
+
 from helpers import ROOT
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
-
-METRIC_KEYS = {
-    "settling_time_s",
-    "overshoot_m",
-    "final_error_m",
-    "max_swing_deg",
-    "residual_swing_deg",
-    "peak_force_n",
-    "effort_n2s",
-}
 
 
 def run_experiment(*args: str, timeout: float = 150.0) -> subprocess.CompletedProcess:
@@ -64,7 +56,7 @@ def test_the_log_has_one_row_per_millisecond_without_gaps(lockstep_run):
 def test_apdsmc_brings_the_trolley_to_0_6_m_and_the_swing_dies_out(lockstep_run):
     out, stdout = lockstep_run
     m = json.loads((out / "metrics.json").read_text())
-    assert set(m) >= METRIC_KEYS
+    assert set(m) >= set(METRIC_KEYS)
     assert abs(m["final_error_m"]) < 0.02
     assert m["residual_swing_deg"] < 0.5
     assert "max swing" in stdout

@@ -339,7 +339,7 @@ class LatencyHistogram:
 
     def add(self, ns: int) -> None:
         b = ns // self.BIN_NS
-        self.hist[b if b < self.BINS else self.BINS - 1] += 1
+        self.hist[(b if b < self.BINS else self.BINS - 1) if b > 0 else 0] += 1
         self.count += 1
         if ns > self.max_ns:
             self.max_ns = ns
