@@ -352,7 +352,10 @@ def test_row06_when_the_controller_dies_the_sim_applies_zero_after_command_timeo
         f"zero {1e3 * (zero_from - t_kill_wall):.0f} ms after the kill"
     )
     assert last_force != 0.0
-    assert zero_from - t_kill_wall < 1.0, "zero force more than 1 s after the controller died"
+    # The claim is in plant time (held for command_timeout, checked below). Against the
+    # wall clock only a loose bound: a VM pause after the kill shifts the stamps (the sim
+    # re-synchronises them after a backlog), and full-suite runs saw ~1 s.
+    assert zero_from - t_kill_wall < 5.0, "zero force more than 5 s after the controller died"
     assert held >= SIM_COMMAND_TIMEOUT - 0.002, f"zero after {held:.3f} s, before the timeout"
     assert held <= SIM_COMMAND_TIMEOUT + 0.3, f"zero only after {held:.3f} s"
     assert sim.alive()
