@@ -87,3 +87,18 @@ def test_bad_options_are_refused_with_a_reason():
     assert r.returncode == 2 and "--duration must be" in r.stderr
     r = run_experiment("--law", "magic")
     assert r.returncode == 2 and "invalid choice" in r.stderr
+
+
+def test_the_in_process_bringup_gives_the_same_lockstep_run(tmp_path):
+    # All three nodes on one executor in one process: the same numbers as the pure model.
+    from crane_control.laws import LAWS
+    from crane_control.simulate import simulate
+
+    out = tmp_path / "inproc"
+    r = run_experiment("--in-process", "--lockstep", "--duration", "3", "--out", str(out))
+    assert r.returncode == 0, r.stdout + r.stderr
+    df = pd.read_csv(out / "log.csv")
+    assert len(df) == 3000
+    tr = simulate(LAWS["apdsmc"](), duration=3.0)
+    assert max(abs(df["x_m"].to_numpy() - tr.x[:3000])) < 1e-9
+    assert max(abs(df["force_n"].to_numpy() - tr.force[:3000])) < 1e-9
