@@ -143,6 +143,20 @@ GRAPH_TIMEOUT_S = 60.0
 """Longest wait for the logger and the controller to appear on the ROS graph [s]."""
 
 
+def graph_ready(node) -> bool:
+    """Whether ``node`` sees the controller's controller_state publisher and
+    force_command publisher, and the logger's controller_state subscription and both
+    joint_states subscriptions (controller and logger) on the ROS graph."""
+    from crane_msgs_py.topics import CONTROLLER_STATE, FORCE_COMMAND, JOINT_STATES
+
+    return (
+        node.count_publishers("/" + CONTROLLER_STATE) >= 1
+        and node.count_subscribers("/" + CONTROLLER_STATE) >= 1
+        and node.count_subscribers("/" + JOINT_STATES) >= 2
+        and node.count_publishers("/" + FORCE_COMMAND) >= 1
+    )
+
+
 def wait_for_graph(procs: list[Proc], timeout: float) -> bool:
     """Wait until the controller publishes controller_state and subscribes joint_states and
     the logger subscribes both, as this process sees the graph.
@@ -155,8 +169,6 @@ def wait_for_graph(procs: list[Proc], timeout: float) -> bool:
     import rclpy.context
     import rclpy.executors
 
-    from crane_msgs_py.topics import CONTROLLER_STATE, FORCE_COMMAND, JOINT_STATES
-
     ctx = rclpy.context.Context()
     rclpy.init(context=ctx)
     try:
@@ -165,12 +177,7 @@ def wait_for_graph(procs: list[Proc], timeout: float) -> bool:
         ex.add_node(node)
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            if (
-                node.count_publishers("/" + CONTROLLER_STATE) >= 1
-                and node.count_subscribers("/" + CONTROLLER_STATE) >= 1
-                and node.count_subscribers("/" + JOINT_STATES) >= 2
-                and node.count_publishers("/" + FORCE_COMMAND) >= 1
-            ):
+            if graph_ready(node):
                 # the graph is what this process sees; give the nodes' own matching a moment
                 time.sleep(0.5)
                 return True
@@ -265,25 +272,12 @@ def main(argv: list[str]) -> int:
         )
         procs.append(sim)
 
-        t0 = time.monotonic()
-        next_print = 1.0
         # The logger ends the run: with duration:=D it writes the steps with time_s < D
         # and exits by itself (summary.json: interrupted false); then the others stop.
-        limit = (60.0 + 20.0 * a.duration) if a.lockstep else (a.duration + 30.0)
-        while logger.alive():
-            el = time.monotonic() - t0
-            for p in (controller, sim):
-                if not p.alive() and not (a.lockstep and p is sim):
-                    print(f"error: {p.name} exited early (status {p.p.returncode}):")
-                    print(p.tail())
-                    return 1
-            if el > limit:
-                print(f"error: the run did not finish within {limit:.0f} s")
-                return 1
-            if not a.quiet and el >= next_print:
-                print(progress(run, el, a.duration), flush=True)
-                next_print += 1.0
-            time.sleep(0.05)
+        # In lock-step the simulator may finish first (lockstep_steps).
+        early = [controller] if a.lockstep else [controller, sim]
+        if not watch_run(a, run, logger, early):
+            return 1
     except KeyboardInterrupt:
         print("\ninterrupted: stopping the nodes (the log stays complete)")
     finally:
@@ -340,18 +334,8 @@ def run_in_process(
     proc = Proc("bringup", argv, node_logs / "bringup.log")
     rc: int | None = None
     try:
-        t0 = time.monotonic()
-        next_print = 1.0
-        limit = (60.0 + 20.0 * a.duration) if a.lockstep else (a.duration + 30.0)
-        while proc.alive():
-            el = time.monotonic() - t0
-            if el > limit:
-                print(f"error: the run did not finish within {limit:.0f} s")
-                return 1
-            if not a.quiet and el >= next_print:
-                print(progress(run, el, a.duration), flush=True)
-                next_print += 1.0
-            time.sleep(0.05)
+        if not watch_run(a, run, proc, []):
+            return 1
     except KeyboardInterrupt:
         print("\ninterrupted: stopping the nodes (the log stays complete)")
     finally:
@@ -361,6 +345,29 @@ def run_in_process(
         print((node_logs / "bringup.log").read_text(errors="replace")[-2000:])
         return 1
     return finish(a, run, node_logs, mode)
+
+
+def watch_run(a: argparse.Namespace, run: Path, ender: Proc, others: list[Proc]) -> bool:
+    """Print progress once a second until ``ender`` exits (the run is over). False, with
+    the reason printed, when one of ``others`` exits first or the run takes too long."""
+    t0 = time.monotonic()
+    next_print = 1.0
+    limit = (60.0 + 20.0 * a.duration) if a.lockstep else (a.duration + 30.0)
+    while ender.alive():
+        el = time.monotonic() - t0
+        for p in others:
+            if not p.alive():
+                print(f"error: {p.name} exited early (status {p.p.returncode}):")
+                print(p.tail())
+                return False
+        if el > limit:
+            print(f"error: the run did not finish within {limit:.0f} s")
+            return False
+        if not a.quiet and el >= next_print:
+            print(progress(run, el, a.duration), flush=True)
+            next_print += 1.0
+        time.sleep(0.05)
+    return True
 
 
 def finish(a: argparse.Namespace, run: Path, node_logs: Path, mode: str) -> int:

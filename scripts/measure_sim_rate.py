@@ -24,10 +24,8 @@ ROOT = Path(__file__).resolve().parents[1]
 SIM = ROOT / "install" / "crane_sim" / "lib" / "crane_sim" / "sim"
 
 
-def _cpu_seconds(pid: int) -> float:
-    """User + system CPU time [s] of a process (Linux /proc)."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench import cpu_seconds  # noqa: E402 - scripts/ is not a package
 
 
 def _percentile(sorted_values: list[float], q: float) -> float:
@@ -98,11 +96,11 @@ def measure(seconds: float, sim_args: list[str]) -> float:
             ex.spin_once(timeout_sec=0.05)
         node.destroy_subscription(sub)
         counting[0] = True
-        t0, cpu0 = time.monotonic(), _cpu_seconds(proc.pid)
+        t0, cpu0 = time.monotonic(), cpu_seconds(proc.pid)
         while time.monotonic() - t0 < seconds:
             ex.spin_once(timeout_sec=0.05)
         window = time.monotonic() - t0
-        cpu = (_cpu_seconds(proc.pid) - cpu0) / window
+        cpu = (cpu_seconds(proc.pid) - cpu0) / window
         counting[0] = False
         # one more diagnostics report covering the measured window
         n_diag = diag.get("samples_published")

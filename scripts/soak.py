@@ -43,7 +43,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from experiment import PARAMS, ROOT, Proc, exe
+from experiment import PARAMS, ROOT, Proc, exe, graph_ready
 
 GRAPH_TIMEOUT_S = 60.0
 """Longest wait for the logger and the controller to appear on the graph [s]."""
@@ -159,20 +159,9 @@ class Monitor:
         """Wait until the controller and the logger are on the graph: the controller's
         record publisher, the logger's record subscription, both joint_states
         subscriptions and the controller's force_command publisher."""
-        from crane_msgs_py.topics import CONTROLLER_STATE, FORCE_COMMAND, JOINT_STATES
-
-        def ns(t: str) -> str:
-            return "/" + t
-
-        n = self.node
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            if (
-                n.count_publishers(ns(CONTROLLER_STATE)) >= 1
-                and n.count_subscribers(ns(CONTROLLER_STATE)) >= 1
-                and n.count_subscribers(ns(JOINT_STATES)) >= 2
-                and n.count_publishers(ns(FORCE_COMMAND)) >= 1
-            ):
+            if graph_ready(self.node):
                 return True
             if not alive():
                 return False

@@ -1,6 +1,6 @@
 """How every node of the suite runs: one events executor, signals handled by us.
 
-Why not ``rclpy.spin``: on these wheels (rclpy 7.1.6) ``EventsExecutor.spin()`` without a
+Why not ``rclpy.spin``: on these wheels (rclpy 7.1.6) ``EventsExecutor.spin`` with no
 timeout busy-loops, delivers nothing and ignores SIGINT/SIGTERM, so we loop on
 ``spin_once(timeout_sec=...)``. Why our own signal handlers: rclpy's default handler
 shuts the context down first, which invalidates publishers, so a controller could not send
@@ -8,13 +8,13 @@ its last zero-force command. We install handlers that only set a flag; the loop 
 ends, the node's ``on_shutdown()`` runs with the context still valid (the controller
 publishes F = 0, the simulator and driver apply 0), and the process exits 0.
 
-Why ``spin_once`` and not ``spin_until_future_complete(never_done, timeout_sec)`` (which
-stays in C++ for the whole timeout): measured with ``scripts/bench`` (docs/performance.md)
-the two cost the same CPU within the noise of this VM, and only ``spin_once`` gives the
-loop control after every callback, which the pacing of :func:`run_nodes` needs: on these
-VMs a thread wake-up costs tens of microseconds of CPU, and a deadline the loop waits for
-itself costs one, where an rclpy timer costs two (the events executor's timer thread,
-then this one).
+Why ``spin_once`` and not ``spin_until_future_complete`` on a never-done future with a
+timeout (which stays in C++ for the whole timeout): measured with ``scripts/bench``
+(docs/performance.md), the two cost the same CPU within the noise of this VM, and only
+``spin_once`` gives the loop control after every callback, which the pacing of
+:func:`run_nodes` needs: on these VMs a thread wake-up costs tens of microseconds of CPU,
+and a deadline the loop waits for itself costs one, where an rclpy timer costs two (the
+events executor's timer thread, then this one).
 """
 
 from __future__ import annotations
