@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from crane_control.fastloop import fast_apdsmc_supported, run_apdsmc
 from crane_control.laws.base import ControlLaw
 from crane_control.loop import DEFAULT_MAX_FORCE, ControlLoop, LoopCounters
 from crane_sim.model import REST, CraneParams, PlantState, rk4_step
@@ -56,6 +57,7 @@ def simulate(
     payload_force: Callable[[float], float] | None = None,
     t0: float = LOCKSTEP_T0,
     before_step: Callable[[int, ControlLoop], None] | None = None,
+    fast: bool = True,
 ) -> Trajectory:
     """Run ``law`` against the model for ``duration`` [s].
 
@@ -82,6 +84,10 @@ def simulate(
         ``before_step(k, loop)`` runs before sample k is handed to the loop: change the
         target (``loop.set_target``), switch the law or restart there, as a parameter
         set between two lock-step samples does in the node.
+    fast : bool
+        Use the fused kernel of :mod:`crane_control.fastloop` where it applies (APD-SMC,
+        no ``before_step``): the same Trajectory bit for bit, about twice as fast. False
+        forces the general loop (the reference the kernel is tested against).
 
     A law that raises propagates its exception (``catch_law_errors=False``), so a law bug
     is a traceback here, not a silent 0 N. If ``before_step`` switches the law, ``record``
@@ -90,15 +96,21 @@ def simulate(
     plant = plant if plant is not None else CraneParams()
     n = round(duration / dt)
     loop = ControlLoop(law, target=target, max_force=max_force, catch_law_errors=False)
+    stamp0_ns = lockstep_stamp_ns(0, dt, t0)
+    dt_ns = lockstep_stamp_ns(1, dt, t0) - stamp0_ns
+    if fast and before_step is None and fast_apdsmc_supported(law, loop, dt_ns, stamp0_ns):
+        # The fused kernel: the same numbers, bit for bit (test_fastloop checks it).
+        out = run_apdsmc(law, loop, plant, n, dt, dt_ns, start, stamp0_ns, payload_force)
+        if out is not None:
+            return _trajectory(loop, dt, *out)
+        loop = ControlLoop(law, target=target, max_force=max_force, catch_law_errors=False)
     labels = law.labels
     nan_rec = (math.nan,) * len(labels)
-    # Lists of tuples, converted once at the end: a numpy row assignment per step costs
-    # more than the law update (this loop is the offline real-time factor of scripts/bench).
+    # The general loop (every law; APD-SMC when the kernel does not apply). Lists of tuples,
+    # converted once at the end: a numpy row assignment per step costs more than the law.
     rows: list[tuple[float, ...]] = []
     recs: list[tuple[float, ...]] = []
     add_row, add_rec = rows.append, recs.append
-    stamp0_ns = lockstep_stamp_ns(0, dt, t0)
-    dt_ns = lockstep_stamp_ns(1, dt, t0) - stamp0_ns
     step = loop.step
     s = start
     for k in range(n + 1):
@@ -117,16 +129,29 @@ def simulate(
             s = rk4_step(s, f, dt, plant, f_d)
     xs = np.array(rows, dtype=float)
     rec = np.array(recs, dtype=float).reshape(n + 1, len(labels))
+    record = {lab: rec[:, i] for i, lab in enumerate(labels)}
+    return _trajectory(loop, dt, xs, xs[:, 4], xs[:, 5], record)
+
+
+def _trajectory(
+    loop: ControlLoop,
+    dt: float,
+    columns: np.ndarray,
+    force: np.ndarray,
+    force_raw: np.ndarray,
+    record: dict[str, np.ndarray],
+) -> Trajectory:
+    """A Trajectory from the per-sample ``columns`` (x, x_dot, theta, theta_dot first)."""
     return Trajectory(
-        t=np.arange(n + 1) * dt,
-        x=xs[:, 0],
-        x_dot=xs[:, 1],
-        theta=xs[:, 2],
-        theta_dot=xs[:, 3],
-        force=xs[:, 4],
-        record={lab: rec[:, i] for i, lab in enumerate(labels)},
+        t=np.arange(columns.shape[0]) * dt,
+        x=columns[:, 0],
+        x_dot=columns[:, 1],
+        theta=columns[:, 2],
+        theta_dot=columns[:, 3],
+        force=force,
+        record=record,
         target=loop.target,
         law=loop.law.name,
         counters=loop.counters,
-        force_raw=xs[:, 5],
+        force_raw=force_raw,
     )
