@@ -41,6 +41,18 @@ INSTALL = ROOT / "install"
 GOAL_MS = 25.0
 
 
+def _record_layout() -> tuple[int, tuple[int, ...]]:
+    from crane_sim.fake_testbed import RECORD_HEADER
+
+    names = RECORD_HEADER.strip().split(",")
+    cols = ("t_mono_s", "force_cmd_n", "cmd_rx_mono_s", "force_applied_n")
+    return len(names), tuple(names.index(c) for c in cols)
+
+
+RECORD_FIELDS, RECORD_COLUMNS = _record_layout()
+"""Fields per row of the board's record, and where t, command, its arrival, force are."""
+
+
 def exe(package: str, name: str) -> Path:
     return INSTALL / package / "lib" / package / name
 
@@ -86,11 +98,68 @@ def run_publisher(force: float) -> int:
     return run_nodes([Publisher], sys.argv[:1])
 
 
+# --- a probe of the machine's own pauses ---------------------------------------------------
+
+PROBE_GAP_S = 0.003
+"""A probe sleep of 1 ms that takes longer than this is recorded as a pause [s]."""
+
+
+def run_probe(path: str, priority: int) -> int:
+    """Sleeps 1 ms at a time (under SCHED_FIFO when allowed) and appends every longer gap
+    as ``start end`` (monotonic seconds) to ``path``: when no thread of this machine ran.
+    A FIFO thread that wakes late was not kept waiting by other threads, so what it
+    records are the pauses of the virtual machine itself."""
+    from crane_msgs_py.realtime import request_fifo
+
+    request_fifo(priority)
+    stop = False
+
+    def _stop(signum, frame):
+        nonlocal stop
+        stop = True
+
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
+    with open(path, "w", buffering=1) as f:
+        t = time.monotonic()
+        while not stop:
+            time.sleep(0.001)
+            u = time.monotonic()
+            if u - t > PROBE_GAP_S:
+                f.write(f"{t:.6f} {u:.6f}\n")
+            t = u
+    return 0
+
+
+def paused_within(pauses: list[tuple[float, float]], a: float, b: float) -> float:
+    """Seconds of [a, b] covered by the probe's pauses (each counted beyond 1 ms: the probe
+    sleeps that long anyway)."""
+    total = 0.0
+    for s0, s1 in pauses:
+        lo, hi = max(a, s0 + 0.001), min(b, s1)
+        if hi > lo:
+            total += hi - lo
+    return total
+
+
+def read_pauses(path: Path) -> list[tuple[float, float]]:
+    try:
+        rows = path.read_text().split("\n")
+    except OSError:
+        return []
+    out = []
+    for r in rows:
+        f = r.split()
+        if len(f) == 2:
+            out.append((float(f[0]), float(f[1])))
+    return out
+
+
 # --- the measurement -----------------------------------------------------------------------
 
 
 class Board:
-    def __init__(self, tmp: Path) -> None:
+    def __init__(self, tmp: Path, priority: int) -> None:
         self.info_file = tmp / "board.json"
         self.record = tmp / "board.csv"
         self.log = open(tmp / "board.log", "wb")
@@ -101,6 +170,8 @@ class Board:
                 str(self.info_file),
                 "--record",
                 str(self.record),
+                "--realtime-priority",
+                str(priority),
             ],
             stdout=self.log,
             stderr=subprocess.STDOUT,
@@ -124,23 +195,47 @@ class Board:
                 continue
         sys.exit(f"error: fake_testbed does not answer {text!r}")
 
-    def zero_after(self, t: float, timeout: float = 3.0) -> tuple[float, float] | None:
-        """(arrival of the first zero command, start of the first 0 N period) after ``t``."""
+    def mark(self) -> int:
+        """The record's current end: :meth:`zero_after` reads only what is written after it."""
+        return self.record.stat().st_size if self.record.exists() else 0
+
+    def zero_after(self, t: float, start: int, timeout: float = 3.0) -> tuple[float, float] | None:
+        """(arrival of the first zero command, start of the first 0 N period) after ``t``,
+        reading the record from byte ``start`` on.
+
+        It waits before reading and reads only the new tail: parsing the whole record
+        (100k+ rows) every 50 ms loaded this 2-core machine exactly while the driver had
+        to react, and so skewed the very latency it measures."""
+        time.sleep(0.2)
         deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            with open(self.record) as f:
-                rx = applied = None
-                for r in csv.DictReader(f):
-                    if None in r.values() or float(r["t_mono_s"]) < t:
+        rx = applied = None
+        buf = ""
+        with open(self.record) as f:
+            f.seek(max(0, start - 1))
+            if start and f.read(1) != "\n":
+                f.readline()  # the mark fell inside a row: skip its rest
+            while True:
+                buf += f.read()
+                *rows, buf = buf.split("\n")
+                for line in rows:
+                    r = line.split(",")
+                    if len(r) != RECORD_FIELDS:
                         continue
-                    if rx is None and float(r["force_cmd_n"]) == 0.0:
-                        rx = float(r["cmd_rx_mono_s"])
-                    if applied is None and float(r["force_applied_n"]) == 0.0:
-                        applied = float(r["t_mono_s"])
+                    try:
+                        tm, cmd, cmd_rx, force = (float(r[i]) for i in RECORD_COLUMNS)
+                    except ValueError:
+                        continue
+                    if tm < t:
+                        continue
+                    if rx is None and cmd == 0.0:
+                        rx = cmd_rx
+                    if applied is None and force == 0.0:
+                        applied = tm
                     if rx is not None and applied is not None:
                         return rx, applied
-            time.sleep(0.05)
-        return None
+                if time.monotonic() > deadline:
+                    return None
+                time.sleep(0.05)
 
     def stop(self) -> None:
         for sig in (signal.SIGINT, signal.SIGKILL):
@@ -255,10 +350,22 @@ def main(argv: list[str]) -> int:
         help="what is killed: a force publisher answering every sample (default), or the "
         "real apdsmc controller; the other faults always use the publisher",
     )
+    p.add_argument(
+        "--realtime-priority",
+        type=int,
+        default=50,
+        help="SCHED_FIFO priority for the driver's device thread (its realtime_priority "
+        "parameter, default 50) and the emulated board's loop, as firmware runs "
+        "undisturbed (50; 0: normal scheduling)",
+    )
+    p.add_argument("--json", type=Path, help="write the figures here")
     p.add_argument("--as-publisher", type=float, help=argparse.SUPPRESS)
+    p.add_argument("--as-probe", nargs=2, help=argparse.SUPPRESS)
     a = p.parse_args(argv)
     if a.as_publisher is not None:
         return run_publisher(a.as_publisher)
+    if a.as_probe is not None:
+        return run_probe(a.as_probe[0], int(a.as_probe[1]))
     kind = a.controller
     if kind == "apdsmc" and not controller_available():
         sys.exit("error: apdsmc is not installed (crane_control.controller_node missing)")
@@ -268,7 +375,13 @@ def main(argv: list[str]) -> int:
         f"measure_driver_failsafe: killed controller={kind}, {a.trials} trials per fault, "
         f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID')}, logs in {tmp}"
     )
-    board = Board(tmp)
+    t_start = time.monotonic()
+    probe_file = tmp / "pauses.txt"
+    probe = subprocess.Popen(
+        [sys.executable, __file__, "--as-probe", str(probe_file), "90"],
+        start_new_session=True,
+    )
+    board = Board(tmp, a.realtime_priority)
     dlog = open(tmp / "driver.log", "wb")
     driver = subprocess.Popen(
         [
@@ -276,6 +389,8 @@ def main(argv: list[str]) -> int:
             "--ros-args",
             "-p",
             "transport:=udp",
+            "-p",
+            f"realtime_priority:={a.realtime_priority}",
             "-p",
             f"udp_port:={board.info['udp_port']}",
         ],
@@ -290,7 +405,7 @@ def main(argv: list[str]) -> int:
         return (tmp / "driver.log").read_text(errors="replace")
 
     faults = ("kill -9 controller", "nan command", "estop service", "board silent", "estop button")
-    results: dict[str, list[tuple[float, float]]] = {f: [] for f in faults}
+    results: dict[str, list[tuple[float, float, float]]] = {f: [] for f in faults}
     failures: dict[str, int] = {f: 0 for f in faults}
     early: dict[str, int] = {f: 0 for f in faults}
     k = 0
@@ -316,6 +431,11 @@ def main(argv: list[str]) -> int:
                 if not moving:
                     failures[fault] += 1
                     print(f"  {fault}: could not arm and move ({op.call('arm')[1]})")
+                    # A fresh controller for the next attempt: once, a new process matched
+                    # joint_states but never received a sample (its executor kept waiting).
+                    os.killpg(ctl.pid, signal.SIGKILL)
+                    ctl.wait()
+                    ctl = None
                     continue
                 time.sleep(0.3)  # mid-move
                 st = board.control("status")
@@ -324,6 +444,7 @@ def main(argv: list[str]) -> int:
                     # missed its deadline (a loaded machine). Counted, not measured.
                     early[fault] += 1
                     continue
+                start = board.mark()
                 t0 = time.monotonic()
                 if kill:
                     os.killpg(ctl.pid, signal.SIGKILL)
@@ -335,7 +456,7 @@ def main(argv: list[str]) -> int:
                     board.control("silence 0.3")
                 elif fault == "estop button":
                     board.control("estop 1")
-                z = board.zero_after(t0)
+                z = board.zero_after(t0, start)
                 if fault == "estop button":
                     board.control("estop 0")
                 if kill:
@@ -347,7 +468,7 @@ def main(argv: list[str]) -> int:
                     print(f"  {fault}: no zero force seen")
                     continue
                 rx, applied = z
-                results[fault].append((1e3 * (rx - t0), 1e3 * (applied - t0)))
+                results[fault].append((1e3 * (rx - t0), 1e3 * (applied - t0), t0))
             print(f"  {fault}: {len(results[fault])} measured in {attempts} attempts")
         if ctl is not None:
             os.killpg(ctl.pid, signal.SIGKILL)
@@ -359,6 +480,9 @@ def main(argv: list[str]) -> int:
                 os.killpg(proc.pid, signal.SIGINT)
                 proc.wait(10)
         board.stop()
+        probe.send_signal(signal.SIGTERM)
+        probe.wait(5)
+    pauses = read_pauses(probe_file)
 
     print(
         "\nTime from the fault to the board receiving 0 N / applying 0 N [ms] "
@@ -404,13 +528,75 @@ def main(argv: list[str]) -> int:
             f"(longest {worst:.0f} ms): this machine's load. A stall starves a sample-driven "
             "controller, so it also trips the 20 ms command watchdog."
         )
-    kills = [v[1] for v in results["kill -9 controller"]]
+    span = time.monotonic() - t_start
+    long = [b - a for a, b in pauses]
+    print(
+        f"\nThe machine itself paused (a SCHED_FIFO probe sleeping 1 ms woke > "
+        f"{1e3 * PROBE_GAP_S:g} ms late) {len(long)} times in {span:.0f} s, "
+        f"{sum(1 for g in long if g > 0.02)} of them > 20 ms, longest "
+        f"{1e3 * max(long, default=0.0):.0f} ms: no process of ours runs then."
+    )
+    kills = results["kill -9 controller"]
+    report: dict[str, object] = {
+        "goal_ms": GOAL_MS,
+        "realtime_priority": a.realtime_priority,
+        "controller": kind,
+        "machine_pauses": {
+            "count": len(long),
+            "over_20ms": sum(1 for g in long if g > 0.02),
+            "longest_ms": 1e3 * max(long, default=0.0),
+            "span_s": span,
+        },
+        "faults": {
+            f: {
+                "n": len(results[f]),
+                "rx_ms": [round(v[0], 2) for v in results[f]],
+                "zero_applied_ms": [round(v[1], 2) for v in results[f]],
+                "failed": failures[f],
+                "tripped_early": early[f],
+            }
+            for f in faults
+        },
+    }
     if kills:
-        within = sum(1 for v in kills if v < GOAL_MS)
+        print("\nkilled controller, each trial: 0 N applied after [ms] (machine paused within):")
+        rows = []
+        for _, ap, t0 in kills:
+            paused = 1e3 * paused_within(pauses, t0, t0 + ap / 1e3)
+            rows.append((ap, paused))
+        print("  " + ", ".join(f"{ap:.1f} ({pz:.0f})" if pz >= 0.5 else f"{ap:.1f}"
+                                for ap, pz in rows))  # fmt: skip
+        within = sum(1 for ap, _ in rows if ap < GOAL_MS)
+        missed = [(ap, pz) for ap, pz in rows if ap >= GOAL_MS]
+        clean = [ap for ap, pz in rows if pz < 0.5]
         print(
-            f"\nkilled controller: 0 N applied within {GOAL_MS:g} ms in {within}/{len(kills)} "
-            f"trials (max {max(kills):.1f} ms)"
+            f"\nkilled controller: 0 N applied within {GOAL_MS:g} ms in {within}/{len(rows)} "
+            f"trials (median {statistics.median(ap for ap, _ in rows):.1f} ms, max "
+            f"{max(ap for ap, _ in rows):.1f} ms)"
         )
+        if clean:
+            print(
+                f"  in the {len(clean)} trials no machine pause touched: "
+                f"{sum(1 for v in clean if v < GOAL_MS)}/{len(clean)} within {GOAL_MS:g} ms, "
+                f"max {max(clean):.1f} ms"
+            )
+        for ap, pz in missed:
+            print(
+                f"  missed: {ap:.1f} ms, of which the machine was paused {pz:.1f} ms "
+                f"({ap - pz:.1f} ms of our own)"
+            )
+        report["kill"] = {
+            "within_goal": within,
+            "trials": len(rows),
+            "median_ms": statistics.median(ap for ap, _ in rows),
+            "max_ms": max(ap for ap, _ in rows),
+            "paused_ms": [round(pz, 2) for _, pz in rows],
+            "unpaused_trials": len(clean),
+            "unpaused_within_goal": sum(1 for v in clean if v < GOAL_MS),
+        }
+    if a.json:
+        a.json.write_text(json.dumps(report, indent=1) + "\n")
+        print(f"\nfigures written to {a.json}")
     return 0
 
 

@@ -311,6 +311,29 @@ def test_arm_not_confirmed_by_the_board_is_a_fault():
     assert rig.core.mode is Mode.FAULT
 
 
+def test_the_watchdog_deadline_is_the_last_command_plus_command_timeout():
+    rig = Rig(command_timeout=0.02, device_timeout=0.05)
+    assert rig.core.watchdog_deadline() == math.inf  # disarmed: nothing to watch
+    rig.arm()
+    last = rig.t
+    rig.run(0.003)  # frames go on, the controller has died
+    deadline = rig.core.watchdog_deadline()
+    assert deadline == pytest.approx(last + 0.02)
+    rig.core.tick(deadline - 1e-6)
+    assert rig.core.mode is Mode.ARMED
+    rig.core.tick(deadline + 1e-6)  # the device thread wakes here, not a read wait later
+    assert Fault.COMMAND_TIMEOUT in rig.core.faults
+    assert rig.core.output(deadline + 1e-6) == 0.0
+
+
+def test_the_watchdog_deadline_follows_a_silent_board_when_it_comes_first():
+    rig = Rig(command_timeout=0.5, device_timeout=0.05)
+    rig.arm()
+    last_frame = rig.t
+    rig.command(1.0)
+    assert rig.core.watchdog_deadline() == pytest.approx(last_frame + 0.05)
+
+
 # --- every fault: zero at once, latched, reported, cleared only by reset ---------------------
 
 

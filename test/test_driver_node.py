@@ -15,7 +15,9 @@ import importlib.util
 import itertools
 import json
 import math
+import os
 import socket
+import subprocess
 import threading
 import time
 from collections import deque
@@ -486,6 +488,53 @@ def test_parameters_are_validated_and_applied_live(rig):
     ok, reason = r.h.set_param("max_force", 2.5)
     assert ok, reason
     r.wait_applied(2.5)
+
+
+def _fifo_threads(pid: int) -> list[tuple[int, int]]:
+    """(policy, rt_priority) of each SCHED_FIFO thread of process ``pid`` (/proc stat)."""
+    out = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            fields = (task / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue  # the thread ended meanwhile
+        rt_priority, policy = int(fields[37]), int(fields[38])  # stat fields 40 and 41
+        if policy == os.SCHED_FIFO:
+            out.append((policy, rt_priority))
+    return out
+
+
+def test_the_device_thread_runs_at_realtime_priority_and_says_so(rig):
+    r = rig()
+    ok, _ = r.h.set_param("realtime_priority", 10)
+    assert not ok  # read-only: chosen at start
+    sched = r.h.fresh_diag()["device_thread_scheduling"]
+    fifo = _fifo_threads(r.driver.pid)
+    if sched == "SCHED_FIFO priority 50":
+        assert fifo == [(os.SCHED_FIFO, 50)]  # that one thread, not the executor's
+    else:  # no CAP_SYS_NICE: it says why, warns, and runs normally
+        assert "SCHED_FIFO 50 refused" in sched, sched
+        assert "refused" in r.driver.output()
+        assert fifo == []
+
+
+def test_the_emulated_board_runs_its_loop_at_the_priority_asked_for(tmp_path):
+    bad = subprocess.run(
+        [str(executable("crane_sim", "fake_testbed")), "--realtime-priority", "200"],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert bad.returncode == 2 and "realtime priority must be 0 (off) .. 99" in bad.stderr
+    tb = Testbed(tmp_path, ("--realtime-priority", "20"))
+    try:
+        how = tb.info["scheduling"]
+        if how == "SCHED_FIFO priority 20":
+            assert _fifo_threads(tb.proc.pid) == [(os.SCHED_FIFO, 20)]
+        else:
+            assert "SCHED_FIFO 20 refused" in how, how
+    finally:
+        tb.stop()
 
 
 def test_shutdown_sends_zero_and_disarm_before_the_board_watchdog_would(rig):

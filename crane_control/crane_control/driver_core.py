@@ -516,6 +516,22 @@ class DriverCore:
         self.last_command_time = now
         self.counters.commands += 1
 
+    def watchdog_deadline(self) -> float:
+        """The earliest time [s] at which :meth:`tick` may latch a timeout, as things stand
+        (-inf: due now; inf: nothing to watch while disarmed). The device thread wakes
+        then, so a dead controller costs ``command_timeout``, not that plus a read wait."""
+        if self.mode not in (Mode.ARMING, Mode.ARMED):
+            return math.inf
+        c = self.config
+        if self.last_frame_time is None or self.last_command_time is None:
+            return -math.inf
+        t = min(
+            self.last_frame_time + c.device_timeout, self.last_command_time + c.command_timeout
+        )
+        if self.mode is Mode.ARMING:
+            t = min(t, self._arm_time + ARM_CONFIRM_TIMEOUT)
+        return t
+
     def tick(self, now: float) -> None:
         """Time-driven checks while arming or armed: the device watchdog, the command
         watchdog, the ARM confirmation (the first that fails latches)."""

@@ -53,6 +53,7 @@ from crane_msgs_py.params import (
     string_descriptor,
 )
 from crane_msgs_py.qos import CONTROL_QOS, DIAGNOSTICS_QOS
+from crane_msgs_py.realtime import MAX_PRIORITY, check_priority, request_fifo
 from crane_msgs_py.runtime import StartupError, main_for
 from crane_msgs_py.topics import DIAGNOSTICS, FORCE_COMMAND, JOINT_STATES
 from crane_sim.testbed_protocol import (
@@ -69,7 +70,22 @@ from crane_sim.testbed_protocol import (
 )
 
 READ_TIMEOUT = 0.002
-"""Longest the reader blocks without data, so the watchdog runs at >= 500 Hz [s]."""
+"""Longest the reader blocks without data, so the watchdog runs at >= 500 Hz [s]; it
+wakes earlier when a watchdog deadline falls inside (``DriverCore.watchdog_deadline``)."""
+
+DEADLINE_SLACK = 50e-6
+"""The reader wakes this long after a watchdog deadline, so the check finds it passed [s]."""
+
+MIN_WAIT = 1e-4
+"""Shortest read wait [s]: a deadline already due never turns the reader into a busy loop
+(which, under SCHED_FIFO, would take a whole core)."""
+
+DEFAULT_REALTIME_PRIORITY = 50
+"""SCHED_FIFO priority the device thread asks for (``realtime_priority``). Refused
+without CAP_SYS_NICE: then a warning, and normal scheduling. Measured on the 2-core VM
+(``scripts/measure_driver_failsafe``): with it a killed controller ends in 0 N on the
+board within 25 ms in every trial; without it, a busy machine delays the watchdog thread
+by up to 40 ms more (docs/driver.md, Measured)."""
 
 HEARTBEAT_PERIOD = 0.05
 """HEARTBEAT interval, sent whatever else is going on [s]."""
@@ -84,6 +100,7 @@ CONNECTION_PARAMS = (
     "udp_host",
     "udp_port",
     "udp_local_port",
+    "realtime_priority",
 )
 
 
@@ -121,8 +138,8 @@ class UdpTransport:
         self.sock.setblocking(False)
         self.describe = f"udp {addr[0]}:{port} (local port {self.sock.getsockname()[1]})"
 
-    def read(self) -> list[bytes]:
-        if not select.select([self.sock], [], [], READ_TIMEOUT)[0]:
+    def read(self, timeout: float) -> list[bytes]:
+        if not select.select([self.sock], [], [], timeout)[0]:
             return []
         out = []
         for _ in range(256):  # drain what queued up, without waiting
@@ -151,8 +168,9 @@ class SerialTransport:
         import serial  # pyserial; imported here so a UDP-only install need not have it
 
         try:
+            # Non-blocking, waited on with select() for the time read() is given.
             self.ser = serial.Serial(
-                port, baud_rate, timeout=READ_TIMEOUT, write_timeout=0.01, exclusive=True
+                port, baud_rate, timeout=0, write_timeout=0.01, exclusive=True
             )
         except (serial.SerialException, OSError, ValueError) as e:
             raise StartupError(
@@ -162,7 +180,9 @@ class SerialTransport:
         self.ser.reset_input_buffer()  # drop whatever queued before we listened
         self.describe = f"serial {port} @ {baud_rate} baud"
 
-    def read(self) -> list[bytes]:
+    def read(self, timeout: float) -> list[bytes]:
+        if not select.select([self.ser.fileno()], [], [], timeout)[0]:
+            return []
         data = self.ser.read(self.ser.in_waiting or 1)
         return [data] if data else []
 
@@ -198,6 +218,8 @@ def _check_connection(name: str, value: object) -> str:
         return f"udp_local_port must be 0 (any) or a port in 1..65535, got {value!r}"
     if name == "baud_rate" and not (isinstance(value, int) and value > 0):
         return f"baud_rate must be > 0, got {value!r}"
+    if name == "realtime_priority":
+        return check_priority(value)
     if name in ("serial_port", "udp_host") and not (isinstance(value, str) and value):
         return f"{name} must not be empty"
     return ""
@@ -235,6 +257,8 @@ class DriverNode(Node):
         self._write_errors = 0
         self._last_io_error = ""
         self._diag_prev = (time.monotonic(), 0, 0)
+        self._rt_priority = conn["realtime_priority"]
+        self._rt_status = "not started"
 
         self._writer = JointStateWriter()
         self._pub = self.create_publisher(JointState, JOINT_STATES, CONTROL_QOS)
@@ -289,6 +313,17 @@ class DriverNode(Node):
                 0,
                 int_descriptor("our UDP port (0: any free port)", "port", 0, 65535, True),
             ),
+            "realtime_priority": p.declare(
+                "realtime_priority",
+                DEFAULT_REALTIME_PRIORITY,
+                int_descriptor(
+                    "SCHED_FIFO priority of the device thread (0: normal scheduling)",
+                    "1",
+                    0,
+                    MAX_PRIORITY,
+                    True,
+                ),
+            ),
         }
 
     def _validate(self, values: dict[str, object]) -> str:
@@ -320,6 +355,11 @@ class DriverNode(Node):
     # --- device I/O (reader thread) -----------------------------------------------------
 
     def _io_loop(self) -> None:
+        granted, self._rt_status = request_fifo(self._rt_priority)
+        if self._rt_priority and not granted:
+            self.get_logger().warning(f"device thread: {self._rt_status}")
+        elif granted:
+            self.get_logger().info(f"device thread: {self._rt_status}")
         while not self._stop.is_set():
             try:
                 self._io_once()
@@ -336,8 +376,11 @@ class DriverNode(Node):
     def _io_once(self) -> None:
         """One read (<= READ_TIMEOUT), then everything the frames and the clock call for."""
         core = self._core
+        with self._lock:
+            wait = core.watchdog_deadline() - time.monotonic()
         try:
-            chunks = self._transport.read()
+            # Wake at a watchdog deadline, not up to READ_TIMEOUT after it.
+            chunks = self._transport.read(min(READ_TIMEOUT, max(MIN_WAIT, wait + DEADLINE_SLACK)))
         except Exception as e:  # a pulled USB cable, a closed socket: keep watching
             chunks = []
             self._read_errors += 1
@@ -443,6 +486,7 @@ class DriverNode(Node):
                 "read_errors": self._read_errors,
                 "write_errors": self._write_errors,
                 "last_io_error": self._last_io_error or "none",
+                "device_thread_scheduling": self._rt_status,
             }
         if mode is Mode.FAULT:
             level, text = DiagnosticStatus.ERROR, f"fault: {values['faults']}"

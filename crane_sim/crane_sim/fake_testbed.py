@@ -47,6 +47,7 @@ import time
 import tty
 from pathlib import Path
 
+from crane_msgs_py.realtime import check_priority, request_fifo
 from crane_sim.model import CraneParams, PlantState
 from crane_sim.testbed_device import DeviceConfig, TestbedDevice
 from crane_sim.testbed_protocol import HEADER_SIZE, HOST_TO_DEVICE, Receiver, Sender
@@ -159,6 +160,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--record", type=Path, help="CSV of every period")
     p.add_argument("--duration", type=float, default=0.0, help="exit after S seconds (0: never)")
     p.add_argument("--seed", type=int, default=1, help="random seed (corruption, garbage)")
+    p.add_argument(
+        "--realtime-priority",
+        type=int,
+        default=0,
+        help="run the loop under SCHED_FIFO at this priority, as a board's firmware would "
+        "run undisturbed (0: normal scheduling; needs CAP_SYS_NICE)",
+    )
     g = p.add_argument_group("board and encoders")
     g.add_argument("--period", type=float, default=d.period, help="[s] (0.001)")
     g.add_argument("--counts-per-metre", type=float, default=d.counts_per_metre)
@@ -186,6 +194,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     g.add_argument("--drop-every", type=int, default=0, help="drop every N-th state frame")
     g.add_argument("--corrupt-every", type=int, default=0, help="corrupt every N-th frame")
     a = p.parse_args(argv)
+    if check_priority(a.realtime_priority):
+        p.error(check_priority(a.realtime_priority))
     if a.no_udp and not (a.pty or a.pty_link):
         p.error("--no-udp needs --pty or --pty-link: the board must have a link")
     return a
@@ -425,7 +435,11 @@ def main(argv: list[str] | None = None) -> int:
 
     signal.signal(signal.SIGINT, _stop)
     signal.signal(signal.SIGTERM, _stop)
+    granted, scheduling = request_fifo(a.realtime_priority)
+    if a.realtime_priority and not granted:
+        print(f"warning: {scheduling}", file=sys.stderr)
     info = bed.info()
+    info["scheduling"] = scheduling
     line = json.dumps(info)
     if a.info_file:
         tmp = a.info_file.with_suffix(".tmp")

@@ -1,0 +1,61 @@
+"""A real-time scheduling priority for the calling thread (Linux ``SCHED_FIFO``).
+
+The hardware driver's device thread and the emulated board's loop ask for one: under CPU
+contention a normal-priority thread can wait several milliseconds for a core, which the
+driver's 20 ms command watchdog cannot spare. ``SCHED_FIFO`` needs ``CAP_SYS_NICE`` (root,
+or ``rtprio`` in ``/etc/security/limits.conf``); without it the thread runs as before and
+the caller reports why. The kernel's real-time throttling (``sched_rt_runtime_us``,
+95 % by default) still keeps a runaway thread from locking up the machine.
+
+It cannot help against the pauses of a virtual machine's host: then no thread of the
+guest runs at all.
+"""
+
+from __future__ import annotations
+
+import os
+
+MAX_PRIORITY = 99
+"""Highest ``SCHED_FIFO`` priority on Linux."""
+
+
+def check_priority(value: object) -> str:
+    """Reason ``value`` is not a usable priority (0: off, 1..99: ``SCHED_FIFO``), or ""."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        return f"realtime priority must be an integer 0..{MAX_PRIORITY}, got {value!r}"
+    if not 0 <= value <= MAX_PRIORITY:
+        return f"realtime priority must be 0 (off) .. {MAX_PRIORITY}, got {value}"
+    return ""
+
+
+def request_fifo(priority: int) -> tuple[bool, str]:
+    """Put the calling thread under ``SCHED_FIFO`` at ``priority`` (0: leave it alone).
+
+    Returns (granted, a sentence for the log / diagnostics)."""
+    reason = check_priority(priority)
+    if reason:
+        raise ValueError(reason)
+    if priority == 0:
+        return False, "normal scheduling (realtime priority 0: off)"
+    if not hasattr(os, "sched_setscheduler"):
+        return False, "normal scheduling: this OS has no SCHED_FIFO"
+    try:
+        # pid 0 is the calling thread on Linux: only this thread changes class.
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except PermissionError:
+        return False, (
+            f"normal scheduling: SCHED_FIFO {priority} refused (needs CAP_SYS_NICE: root, "
+            "or an rtprio limit in /etc/security/limits.conf)"
+        )
+    except OSError as e:
+        return False, f"normal scheduling: SCHED_FIFO {priority} failed: {e}"
+    return True, f"SCHED_FIFO priority {priority}"
+
+
+def current_policy() -> str:
+    """The calling thread's scheduling class and priority, for a report."""
+    if not hasattr(os, "sched_getscheduler"):
+        return "unknown"
+    policy = os.sched_getscheduler(0)
+    names = {os.SCHED_OTHER: "SCHED_OTHER", os.SCHED_FIFO: "SCHED_FIFO", os.SCHED_RR: "SCHED_RR"}
+    return f"{names.get(policy, str(policy))} {os.sched_getparam(0).sched_priority}"

@@ -1,0 +1,45 @@
+"""The real-time priority the driver's device thread (and the emulated board) ask for."""
+
+from __future__ import annotations
+
+import os
+import threading
+
+import pytest
+
+from crane_msgs_py.realtime import check_priority, current_policy, request_fifo
+
+
+@pytest.mark.parametrize("bad", [-1, 100, 2.5, True, "50", None])
+def test_a_priority_outside_0_to_99_is_refused_with_the_reason(bad):
+    assert "realtime priority must be" in check_priority(bad)
+    with pytest.raises(ValueError, match="realtime priority must be"):
+        request_fifo(bad)
+
+
+def test_priority_0_leaves_scheduling_alone():
+    before = current_policy()
+    granted, how = request_fifo(0)
+    assert not granted and "off" in how
+    assert current_policy() == before
+
+
+def test_sched_fifo_changes_the_calling_thread_only():
+    seen: dict[str, object] = {}
+
+    def worker() -> None:
+        seen["result"] = request_fifo(7)
+        seen["policy"] = current_policy()
+
+    t = threading.Thread(target=worker)
+    t.start()
+    t.join(5.0)
+    granted, how = seen["result"]
+    if not granted:  # an unprivileged user: the refusal must say why and change nothing
+        assert "refused" in how and "CAP_SYS_NICE" in how
+        assert seen["policy"].startswith("SCHED_OTHER")
+        pytest.skip(f"no CAP_SYS_NICE here: {how}")
+    assert how == "SCHED_FIFO priority 7"
+    assert seen["policy"] == "SCHED_FIFO 7"
+    assert current_policy() == "SCHED_OTHER 0"  # this (the main) thread is untouched
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER
