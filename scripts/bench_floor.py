@@ -40,9 +40,14 @@ from std_msgs.msg import Float64
 from crane_msgs_py import topics
 from crane_msgs_py.convert import JointStateWriter
 from crane_msgs_py.qos import CONTROL_QOS
-from crane_msgs_py.runtime import run_nodes
+from crane_msgs_py.runtime import PolledSubscription, run_nodes
 from crane_sim.plant import AnswerTiming, SampleClock
-from crane_sim.sim_node import CATCH_UP_STEPS_PER_TICK, DEFAULT_TICKS_PER_STEP, RealtimePacer
+from crane_sim.sim_node import (
+    CATCH_UP_STEPS_PER_TICK,
+    DEFAULT_TICKS_PER_STEP,
+    EVENT_LATENCY_S,
+    RealtimePacer,
+)
 
 SETTLE_S = 0.25
 """After both directions matched, wait this long before the first sample (as lock-step)."""
@@ -77,13 +82,14 @@ class Ping(Node):
         self._ticks = ticks_per_step
         self._limit = round(duration * rate)  # samples; 0 = until stopped
         self._pub = self.create_publisher(JointState, topics.JOINT_STATES, CONTROL_QOS)
-        self._sub = self.create_subscription(
-            Float64, topics.FORCE_COMMAND, self._on_force, CONTROL_QOS
-        )
+        self._sub = PolledSubscription(self, Float64, topics.FORCE_COMMAND, CONTROL_QOS)
         self._writer = JointStateWriter()
         self._clock = SampleClock(rate, round(0.25 * rate), CATCH_UP_STEPS_PER_TICK)
         self.timing = AnswerTiming()
-        self._pacer = RealtimePacer(self._clock, self.timing, self._step)
+        self._pacer = RealtimePacer(
+            self._clock, self.timing, self._step, take_answers=self._take_answers
+        )
+        self.event_latency_ns = 0  # for run_nodes (set by take_pacing)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._matched_since: float | None = None
         self._poll = self.create_timer(0.01, self._wait_for_peer, clock=self._steady)
@@ -112,11 +118,12 @@ class Ping(Node):
             1.0 / (self._rate * self._ticks), self._tick, clock=self._steady
         )
 
-    # The simulator's pacing (sim_node.CraneSimNode.take_pacing, _pace, _tick, _on_force),
-    # with a sample counter where the simulator steps its model.
+    # The simulator's pacing (sim_node.CraneSimNode.take_pacing, _pace, _tick), with a
+    # sample counter where the simulator steps its model.
 
     def take_pacing(self):
         self._paced_by_loop = True
+        self.event_latency_ns = round(EVENT_LATENCY_S * 1e9)
         return self._pace
 
     def _pace(self, now: int) -> int | None:
@@ -133,20 +140,26 @@ class Ping(Node):
     def _step(self, late_ns: int) -> None:
         clock = self._clock
         stamp = clock.take()
-        self._pub.publish(self._writer.write(stamp, float(clock.n), 0.0, 0.0, 0.0, 0.0))
-        self.timing.published(time.monotonic_ns(), late_ns)
+        msg = self._writer.write(stamp, float(clock.n), 0.0, 0.0, 0.0, 0.0)
+        sent = time.monotonic_ns()
+        self._pub.publish(msg)
+        self.timing.published(sent, late_ns)
+
+    def _take_answers(self, now: int) -> None:
+        got = self._sub.take(now)
+        while got is not None:
+            self.timing.answered(got[1])
+            got = self._sub.take(now)
 
     def _tick(self) -> None:
         self._pace(time.monotonic_ns())
 
-    def _on_force(self, _m: Float64) -> None:
-        now = time.monotonic_ns()
-        self.timing.answered(now)
-        if self._clock.started and self._clock.deadline_ns() <= now:
-            self._pace(now)
-
     def on_shutdown(self) -> None:
         print("FLOOR_TIMING " + json.dumps(self.timing.summary()), flush=True)
+
+    def destroy_node(self) -> None:
+        self._sub.destroy()
+        super().destroy_node()
 
 
 def main(argv: list[str] | None = None) -> int:

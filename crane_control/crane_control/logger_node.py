@@ -59,6 +59,13 @@ SNAPSHOT_POLL_S = 0.1
 SNAPSHOT_RETRY_S = 2.0
 """A parameter request without an answer after this long is sent again [s]."""
 
+EVENT_LATENCY_S = 0.02
+"""How long the logger's messages and timers may wait before their callbacks run [s]
+(``event_latency_ns`` of :func:`crane_msgs_py.runtime.run_nodes`; at most
+``flush_period``). Nothing of the logger is urgent, and taking 2 x 20 records per wake-up
+instead of one each saves ~2000 wake-ups of its main thread a second; the queues hold 1 s
+(``LOGGING_QOS``, ``RECORD_QOS``)."""
+
 
 def _plain(v: object) -> object:
     """A parameter value as plain Python (lists, ints for bytes) for YAML and JSON."""
@@ -162,6 +169,7 @@ class CraneLogger(Node):
         except RunFolderError as e:
             raise StartupError(str(e)) from e
         self._fsync_period = float(p.get("fsync_period"))
+        self.event_latency_ns = round(min(EVENT_LATENCY_S, float(p.get("flush_period"))) * 1e9)
         self._last_sync = time.monotonic()
         self._decoder = Float64MultiArrayDecoder()
         self._history = ParamHistory()

@@ -8,13 +8,19 @@ its last zero-force command. We install handlers that only set a flag; the loop 
 ends, the node's ``on_shutdown()`` runs with the context still valid (the controller
 publishes F = 0, the simulator and driver apply 0), and the process exits 0.
 
-Why ``spin_once`` and not ``spin_until_future_complete`` on a never-done future with a
-timeout (which stays in C++ for the whole timeout): measured with ``scripts/bench``
-(docs/performance.md), the two cost the same CPU within the noise of this VM, and only
-``spin_once`` gives the loop control after every callback, which the pacing of
-:func:`run_nodes` needs: on these VMs a thread wake-up costs tens of microseconds of CPU,
-and a deadline the loop waits for itself costs one, where an rclpy timer costs two (the
-events executor's timer thread, then this one).
+Why the loop and not ``spin_until_future_complete`` on a never-done future with a
+timeout: the loop paces nodes that hand it their deadlines (:func:`run_nodes`), and it
+can let events wait. On these VMs a thread that blocks and is woken costs 40-140 us of
+CPU (docs/performance.md), far more than any callback of the suite, so what a node costs
+is mostly how often its threads wake. Two rules follow:
+
+- a deadline the loop waits for itself costs one wake-up of this thread, where an rclpy
+  timer costs two (the events executor's timer thread, then this one);
+- when every node of the executor says its events may wait (:func:`run_nodes`:
+  ``event_latency_ns``), the loop sleeps instead of waiting in the executor, so events
+  that arrive meanwhile are only queued (no wake-up), and then runs every queued callback
+  in one go (the logger; the simulator for everything but its commands, which it takes
+  itself at each step from a :class:`PolledSubscription`, with their reception stamps).
 """
 
 from __future__ import annotations
@@ -29,6 +35,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 
 SPIN_TIMEOUT_S = 0.05
 """Longest the executor waits for a callback before the loop looks at the stop flag [s]."""
@@ -69,24 +76,47 @@ def _take_pacers(nodes: Sequence[Node]) -> list[Callable[[int], int | None]]:
     return pacers
 
 
+def _latency(n: Node) -> int:
+    return getattr(n, "event_latency_ns", 0)
+
+
 def _spin(ex, nodes: Sequence[Node], stop: threading.Event) -> None:
-    """The executor loop: one callback (or the pacing deadline, or the timeout) per turn."""
+    """The executor loop: per turn, one callback (or the pacing deadline, or the timeout);
+    or, while every node lets its events wait, a sleep, and every queued callback once the
+    shortest wait allowed has passed."""
     pacers = _take_pacers(nodes)
     spin_once = ex.spin_once
+    spin_until = ex.spin_until_future_complete
+    never = Future()  # spin_until(never, 0.0): run the queued callbacks, then return
+    sleep = time.sleep
     ok = rclpy.ok
     monotonic_ns = time.monotonic_ns
     check_ns = round(CHECK_PERIOD_S * 1e9)
+    timeout_ns = round(SPIN_TIMEOUT_S * 1e9)
     next_check = 0
+    next_drain = 0
     now = monotonic_ns()
     while True:
-        timeout = SPIN_TIMEOUT_S
-        for pace in pacers:
-            wake = pace(now)
-            if wake is not None:
-                wait = (wake - now) * 1e-9
-                if wait < timeout:
-                    timeout = wait if wait > 0.0 else 0.0
-        spin_once(timeout_sec=timeout)
+        wait = timeout_ns
+        if pacers:
+            soonest = now + wait
+            for pace in pacers:
+                wake = pace(now)
+                if wake is not None and wake < soonest:
+                    soonest = wake
+            now = monotonic_ns()  # a step takes time: wait from after it
+            wait = soonest - now
+        hold = min(map(_latency, nodes))
+        if hold <= 0:
+            spin_once(timeout_sec=wait * 1e-9 if wait > 0 else 0.0)
+        elif now >= next_drain:
+            spin_until(never, 0.0)
+            next_drain = monotonic_ns() + hold
+        else:
+            if next_drain - now < wait:
+                wait = next_drain - now
+            if wait > 0:
+                sleep(wait * 1e-9)
         now = monotonic_ns()
         if now >= next_check:
             next_check = now + check_ns
@@ -116,6 +146,14 @@ def run_nodes(
     it returned (monotonic ns, or None for no wish) comes, waiting in the executor until
     then. A deadline met this way costs one wake-up of this thread, where an rclpy timer
     costs two (the events executor's timer thread, then this one).
+
+    A node may say how long its incoming events (messages, timers, service requests) may
+    wait before their callbacks run: attribute ``event_latency_ns`` (int, read every turn;
+    absent or 0: at once). While every node's is above 0, the loop sleeps (waking only for
+    the pacing) and events only queue up; once the smallest of them has passed since the
+    last time, it runs every queued callback. Otherwise it waits in the executor and runs
+    each callback as it comes. A stop request is noticed within about
+    :data:`SPIN_TIMEOUT_S` either way.
 
     Returns the process exit status: 0 after a signal, 2 after a :class:`StartupError`
     (its message printed to stderr).
@@ -158,6 +196,47 @@ def run_nodes(
         for s, h in previous.items():
             signal.signal(s, h)
     return rc
+
+
+class PolledSubscription:
+    """A subscription the executor never sees: its owner takes the messages when it wants
+    them (:meth:`take`), each with the time the middleware received it.
+
+    Made with ``node.create_subscription`` (same topic resolution, QoS and graph
+    presence), then withdrawn from the node's entities before the node is added to an
+    executor, so no executor sets a listener on it: an arriving message wakes no thread of
+    this process beyond the middleware's own receive thread. For a plant that only needs
+    the latest command at its next step (crane_sim's realtime mode): on these VMs a
+    wake-up costs more CPU than the whole callback (:mod:`crane_msgs_py.runtime`).
+    Destroyed by :meth:`destroy` (the node does not know it any more).
+    """
+
+    def __init__(self, node: Node, msg_type, topic: str, qos) -> None:
+        self._sub = node.create_subscription(msg_type, topic, _unused_callback, qos)
+        node._subscriptions.remove(self._sub)  # rclpy's list of the node's subscriptions
+        self._take = self._sub.handle.take_message
+        self._type = msg_type
+
+    def take(self, now_ns: int) -> tuple[object, int] | None:
+        """The oldest message not taken yet and when it arrived [monotonic ns, at most
+        ``now_ns``, which is ``time.monotonic_ns()`` of the caller], or None."""
+        got = self._take(self._type, False)
+        if got is None:
+            return None
+        msg, info = got
+        rx = info.get("received_timestamp") or 0  # system time [ns]
+        age = time.time_ns() - rx if rx > 0 else 0
+        return msg, (now_ns - age if age > 0 else now_ns)
+
+    def get_publisher_count(self) -> int:
+        return self._sub.get_publisher_count()
+
+    def destroy(self) -> None:
+        self._sub.destroy()
+
+
+def _unused_callback(_msg) -> None:  # pragma: no cover - never called: no executor knows it
+    pass
 
 
 def main_for(factory: Callable[[], Node]) -> Callable[[Sequence[str] | None], int]:

@@ -410,8 +410,10 @@ class AnswerTiming:
 
     def answered(self, mono_ns: int) -> None:
         t = self._pending_ns
-        if t is None:
-            return  # a second command for the same sample, or one before any sample
+        if t is None or mono_ns < t:
+            # a second command for the same sample, one before any sample, or one that
+            # arrived before the latest sample went out (the late answer to an earlier one)
+            return
         self._pending_ns = None
         self.last_answer_ns = mono_ns
         self.rtt.add(mono_ns - t)

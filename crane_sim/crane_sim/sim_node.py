@@ -11,7 +11,10 @@ Modes (parameter ``mode``, read-only)
     :func:`crane_msgs_py.runtime.run_nodes` (the executables, the in-process bringup), the
     executor loop itself waits for each deadline (:meth:`CraneSimNode.take_pacing`: one
     wake-up per step); spun by any other executor, a steady-clock timer ticking
-    ``ticks_per_step`` times per step (default 2) makes the same decisions. Behind
+    ``ticks_per_step`` times per step (default 2) makes the same decisions. The commands
+    do not go through the executor: each step takes those that arrived
+    (:class:`crane_msgs_py.runtime.PolledSubscription`, with the middleware's reception
+    time for the round trip), so an answer wakes no thread of the simulator. Behind
     schedule (a late wake-up, a pause of the machine) the backlog is caught up as fast as
     the controller answers, each step with its own answer, and at twice real time when no
     answer comes (:class:`RealtimePacer`), so the average rate is the configured one. The
@@ -56,7 +59,7 @@ from crane_msgs_py.params import (
     string_descriptor,
 )
 from crane_msgs_py.qos import CLOCK_QOS, CONTROL_QOS, DIAGNOSTICS_QOS
-from crane_msgs_py.runtime import StartupError, main_for
+from crane_msgs_py.runtime import PolledSubscription, StartupError, main_for
 from crane_msgs_py.topics import (
     CLOCK,
     DIAGNOSTICS,
@@ -95,6 +98,12 @@ class RealtimePacer:
     more than one wait behind the clock, so a long stall does not release a burst).
     Shared by the simulator and ``scripts/bench_floor.py``, so the floor is paced exactly
     like the suite.
+
+    ``take_answers(now_ns)``, when given, is called first: it takes the commands that
+    arrived since the last call (calling ``timing.answered`` with their arrival times).
+    While a sample waits for its answer behind schedule, the pacer is then due again
+    within :data:`CATCH_UP_POLL_NS`. After each call, :attr:`hold_ns` is the time to the
+    next deadline when it returned that deadline, else 0.
     """
 
     def __init__(
@@ -104,19 +113,33 @@ class RealtimePacer:
         step: Callable[[int], None],
         wait_ns: int = CATCH_UP_WAIT_NS,
         burst: int = CATCH_UP_STEPS_PER_TICK,
+        take_answers: Callable[[int], None] | None = None,
     ) -> None:
         self.clock = clock
         self.timing = timing
         self.step = step
+        self.take_answers = take_answers
         self.wait_ns = wait_ns
         self.burst = burst
         self._could_go = 0  # [ns] when the previous sample could go
+        self.hold_ns = 0
 
     def __call__(self, now: int) -> int:
+        if self.take_answers is not None:
+            self.take_answers(now)
+        wake = self._decide(now)
+        if not self.hold_ns and wake > now + CATCH_UP_POLL_NS:
+            wake = now + CATCH_UP_POLL_NS  # waiting for an answer: look again soon
+        return wake
+
+    def _decide(self, now: int) -> int:
         clock, timing = self.clock, self.timing
+        self.hold_ns = 0
         for _ in range(self.burst):
             if not clock.due(now):
-                return clock.deadline_ns()
+                deadline = clock.deadline_ns()
+                self.hold_ns = deadline - now
+                return deadline
             deadline = clock.deadline_ns()
             if timing.pending:
                 t = self._could_go + self.wait_ns
@@ -131,6 +154,16 @@ class RealtimePacer:
             lag = now - self.wait_ns
             self._could_go = t if t > lag else lag
         return now  # more are due: again after one callback
+
+
+CATCH_UP_POLL_NS = 100_000
+"""Realtime, behind schedule: while a sample waits for its answer, the commands are
+looked at this often [ns] (on time they are taken at each deadline)."""
+
+EVENT_LATENCY_S = 0.01
+"""Realtime under the run_nodes loop: how long the simulator's other events (services,
+parameters, the diagnostics timer) may wait [s]; its commands do not go through the
+executor (:class:`crane_msgs_py.runtime.PolledSubscription`)."""
 
 
 DEFAULT_TICKS_PER_STEP = 2
@@ -199,9 +232,16 @@ class CraneSimNode(Node):
         self._writer = JointStateWriter()
         self._js_pub = self.create_publisher(JointState, JOINT_STATES, CONTROL_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
-        self._force_sub = self.create_subscription(
-            Float64, FORCE_COMMAND, self._on_force, CONTROL_QOS
-        )
+        self._lockstep = self._mode == "lockstep"
+        # Lock-step steps on each answer: a callback. Realtime needs the command only at
+        # its next step: taken there with its reception time, no wake-up per answer.
+        self._force_sub = self._force_poll = None
+        if self._lockstep:
+            self._force_sub = self.create_subscription(
+                Float64, FORCE_COMMAND, self._on_force, CONTROL_QOS
+            )
+        else:
+            self._force_poll = PolledSubscription(self, Float64, FORCE_COMMAND, CONTROL_QOS)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(Trigger, "~/kick", self._on_kick)
 
@@ -214,9 +254,14 @@ class CraneSimNode(Node):
         self._published = 0
         self._last_stamp_s = 0.0
         self.timing = AnswerTiming()
-        self._pacer = RealtimePacer(self._samples, self.timing, self._step)
+        self._pacer = RealtimePacer(
+            self._samples,
+            self.timing,
+            self._step,
+            take_answers=None if self._lockstep else self._take_commands,
+        )
+        self.event_latency_ns = 0  # for run_nodes (set by take_pacing)
 
-        self._lockstep = self._mode == "lockstep"
         self._lockstep_started = False
         self._matched_since: float | None = None
         self._last_publish_mono = time.monotonic()
@@ -396,10 +441,10 @@ class CraneSimNode(Node):
             nanoseconds_to_stamp(stamp_ns, self._clock_msg.clock)
             self._clock_pub.publish(self._clock_msg)
         s = self._plant.state
-        self._js_pub.publish(
-            self._writer.write(stamp_ns, s.x, s.x_dot, s.theta, s.theta_dot, effort)
-        )
-        self.timing.published(time.monotonic_ns(), late_ns)
+        msg = self._writer.write(stamp_ns, s.x, s.x_dot, s.theta, s.theta_dot, effort)
+        sent = time.monotonic_ns()  # before publish: an answer arriving during it is older
+        self._js_pub.publish(msg)
+        self.timing.published(sent, late_ns)
         self._published += 1
 
     # --- realtime -------------------------------------------------------------------------
@@ -413,6 +458,7 @@ class CraneSimNode(Node):
         self._tick_timer.cancel()
         self.destroy_timer(self._tick_timer)
         self._tick_timer = None
+        self.event_latency_ns = round(EVENT_LATENCY_S * 1e9)
         return self._pace
 
     def _pace(self, now: int) -> int:
@@ -420,6 +466,13 @@ class CraneSimNode(Node):
         if not clock.started:
             clock.start(now, self._system.now().nanoseconds)
         return self._pacer(now)
+
+    def _take_commands(self, now: int) -> None:
+        take = self._force_poll.take
+        got = take(now)
+        while got is not None:
+            self._command(got[0].data, got[1])
+            got = take(now)
 
     def _step(self, late_ns: int) -> None:
         self._publish_sample(self._plant.advance(), late_ns)
@@ -463,22 +516,22 @@ class CraneSimNode(Node):
 
     # --- callbacks ------------------------------------------------------------------------
 
-    def _on_force(self, msg: Float64) -> None:
-        now = time.monotonic_ns()
-        self.timing.answered(now)
-        if not self._plant.command(msg.data):
+    def _command(self, force: float, arrived_ns: int) -> None:
+        """A force_command arrived at ``arrived_ns`` (monotonic): hold it from the next step."""
+        self.timing.answered(arrived_ns)
+        if not self._plant.command(force):
             self.get_logger().warning(
-                f"ignored a non-finite force_command ({msg.data!r}); holding "
+                f"ignored a non-finite force_command ({force!r}); holding "
                 f"{self._plant.held_force:g} N",
                 throttle_duration_sec=1.0,
             )
-        if self._lockstep:
-            if self._lockstep_started and not self.finished:
-                # the answer to the state just published: step with it (a non-finite answer
-                # counts as the answer; the previous force is held)
-                self._lockstep_publish()
-        elif self._samples.started and self._samples.deadline_ns() <= now:
-            self._pace(now)  # behind schedule: the answer releases the next step at once
+
+    def _on_force(self, msg: Float64) -> None:
+        """Lock-step: the answer to the state just published; step with it (a non-finite
+        answer counts as the answer; the previous force is held)."""
+        self._command(msg.data, time.monotonic_ns())
+        if self._lockstep_started and not self.finished:
+            self._lockstep_publish()
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response):
         self._plant.reset()
@@ -602,6 +655,12 @@ class CraneSimNode(Node):
         self._diag_pub.publish(msg)
 
     # --- shutdown -------------------------------------------------------------------------
+
+    def destroy_node(self) -> None:
+        if self._force_poll is not None:
+            self._force_poll.destroy()  # the node no longer knows it
+            self._force_poll = None
+        super().destroy_node()
 
     def on_shutdown(self) -> None:
         """Apply 0 N and publish one final sample (the step with 0 N), if running."""
