@@ -29,6 +29,26 @@ def test_each_batch_run_equals_the_scalar_closed_loop(batch, i):
     assert batch.p_hat[i] == pytest.approx(np.array(law.p_hat), abs=1e-9)
 
 
+@pytest.mark.parametrize(
+    "gains, max_force",
+    [
+        ({"sigma": (0.05, 0.05, 0.05), "p_hat_limit": (2.0, 1.0, 0.05)}, 100.0),  # the box
+        ({"k_p": 200.0, "k_d": 30.0, "sigma": (0.5, 0.5, 0.5)}, 5.0),  # saturated force
+    ],
+    ids=["p_hat_projection", "saturation"],
+)
+def test_the_batch_follows_the_scalar_loop_through_projection_and_saturation(gains, max_force):
+    res = simulate_apdsmc_batch(MASSES, LENGTHS, duration=8.0, gains=gains, max_force=max_force)
+    for i in range(len(MASSES)):
+        plant = CraneParams(payload_mass=float(MASSES[i]), cable_length=float(LENGTHS[i]))
+        law = LAWS["apdsmc"](gains)
+        tr = simulate(law, plant=plant, duration=8.0, max_force=max_force)
+        assert res.x[i] == pytest.approx(tr.x[-1], abs=1e-9)
+        assert res.theta[i] == pytest.approx(tr.theta[-1], abs=1e-9)
+        assert res.peak_force[i] == pytest.approx(np.abs(tr.force).max(), abs=1e-9)
+        assert res.p_hat[i] == pytest.approx(np.array(law.p_hat), abs=1e-9)
+
+
 def test_the_batch_brings_every_plant_near_the_target(batch):
     assert np.all(np.abs(batch.x - 0.6) < 0.02)
 
