@@ -331,6 +331,57 @@ def start_controller(kind: str, k: int, tmp: Path) -> subprocess.Popen:
     return subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
 
 
+FAULTS = {
+    "kill": "kill -9 controller",
+    "nan": "nan command",
+    "estop-service": "estop service",
+    "silent": "board silent",
+    "estop-button": "estop button",
+}
+
+
+def _fault_list(text: str) -> str:
+    bad = [k for k in text.split(",") if k not in FAULTS]
+    if bad:
+        raise argparse.ArgumentTypeError(f"unknown fault(s) {bad}; choose from {list(FAULTS)}")
+    return text
+
+
+TRIP = re.compile(
+    r"\[(\d+\.\d+)\] \[crane_driver\]: FAULT command_timeout: no force_command \(([\d.]+) ms"
+)
+
+
+def command_trips(log: str) -> list[tuple[float, float]]:
+    """(wall-clock time [s], command age [ms]) of each command watchdog trip in the log."""
+    return [(float(t), float(age)) for t, age in TRIP.findall(log)]
+
+
+def kill_parts(
+    kills: list[float], applied_ms: list[float], log: str
+) -> list[tuple[float, float, float]]:
+    """Per killed-controller trial (wall time of the kill, 0 N applied [ms] after it): when
+    the last command reached the driver, the command age at the trip, and the board's 0 N
+    after the trip [ms] (from the driver log's trip lines, wall-clock stamped)."""
+    trips = command_trips(log)
+    out = []
+    for t0, ap in zip(kills, applied_ms, strict=True):
+        # The trip that ended this trial: the first one logged from just before the kill (a
+        # controller already stalled trips early) to well after it.
+        trip = next(((t, age) for t, age in trips if t0 - 0.05 <= t <= t0 + 1.0), None)
+        if trip is None:
+            out.append((math.nan, math.nan, math.nan))
+            continue
+        t, age = trip
+        out.append((1e3 * (t - t0) - age, age, ap - 1e3 * (t - t0)))
+    return out
+
+
+def _ms(v: float) -> float | None:
+    """A figure for the JSON: rounded, or null where the log had none."""
+    return round(v, 2) if math.isfinite(v) else None
+
+
 def wait(pred, timeout: float) -> bool:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
@@ -357,6 +408,12 @@ def main(argv: list[str]) -> int:
         help="SCHED_FIFO priority for the driver's device thread (its realtime_priority "
         "parameter, default 50) and the emulated board's loop, as firmware runs "
         "undisturbed (50; 0: normal scheduling)",
+    )
+    p.add_argument(
+        "--faults",
+        default=",".join(FAULTS),
+        type=_fault_list,
+        help=f"which faults, comma-separated (default all: {','.join(FAULTS)})",
     )
     p.add_argument("--json", type=Path, help="write the figures here")
     p.add_argument("--as-publisher", type=float, help=argparse.SUPPRESS)
@@ -404,8 +461,9 @@ def main(argv: list[str]) -> int:
         dlog.flush()
         return (tmp / "driver.log").read_text(errors="replace")
 
-    faults = ("kill -9 controller", "nan command", "estop service", "board silent", "estop button")
+    faults = tuple(FAULTS[k] for k in a.faults.split(","))
     results: dict[str, list[tuple[float, float, float]]] = {f: [] for f in faults}
+    kill_walls: list[float] = []  # wall-clock time of each measured kill
     failures: dict[str, int] = {f: 0 for f in faults}
     early: dict[str, int] = {f: 0 for f in faults}
     k = 0
@@ -445,7 +503,7 @@ def main(argv: list[str]) -> int:
                     early[fault] += 1
                     continue
                 start = board.mark()
-                t0 = time.monotonic()
+                t0_wall, t0 = time.time(), time.monotonic()
                 if kill:
                     os.killpg(ctl.pid, signal.SIGKILL)
                 elif fault == "nan command":
@@ -469,6 +527,8 @@ def main(argv: list[str]) -> int:
                     continue
                 rx, applied = z
                 results[fault].append((1e3 * (rx - t0), 1e3 * (applied - t0), t0))
+                if kill:
+                    kill_walls.append(t0_wall)
             print(f"  {fault}: {len(results[fault])} measured in {attempts} attempts")
         if ctl is not None:
             os.killpg(ctl.pid, signal.SIGKILL)
@@ -510,15 +570,12 @@ def main(argv: list[str]) -> int:
             "the controller missed the 20 ms deadline (see the driver log); on a loaded machine "
             "raise command_timeout, or unload it."
         )
-    ages = sorted(
-        int(m)
-        for m in re.findall(r"FAULT command_timeout: no force_command \((\d+) ms", dlog_text())
-    )
+    ages = sorted(age for _, age in command_trips(dlog_text()))
     if ages:
         print(
             f"\nThe driver detected {len(ages)} command timeouts (the spurious ones included) at "
-            f"a command age of {ages[len(ages) // 2]} ms median, {ages[int(0.9 * len(ages))]} ms "
-            f"p90, {ages[-1]} ms max (20 ms + one board period when its thread is not starved)."
+            f"a command age of {ages[len(ages) // 2]:.1f} ms median, "
+            f"{ages[int(0.9 * len(ages))]:.1f} ms p90, {ages[-1]:.1f} ms max."
         )
     stalls = board_stalls(board.record)
     if stalls:
@@ -585,6 +642,15 @@ def main(argv: list[str]) -> int:
                 f"  missed: {ap:.1f} ms, of which the machine was paused {pz:.1f} ms "
                 f"({ap - pz:.1f} ms of our own)"
             )
+        parts = kill_parts(kill_walls, [ap for ap, _ in rows], dlog_text())
+        if parts:
+            print(
+                "  where the time went, per trial [ms]: the controller's last command reached "
+                "the driver at kill + a,\n  the driver tripped b = command age later "
+                "(command_timeout 20 ms + its wake-up),\n  the board applied 0 N c after the trip "
+                "was logged (a/b/c):"
+            )
+            print("  " + ", ".join(f"{a:+.1f}/{b:.1f}/{c:.1f}" for a, b, c in parts))
         report["kill"] = {
             "within_goal": within,
             "trials": len(rows),
@@ -593,6 +659,11 @@ def main(argv: list[str]) -> int:
             "paused_ms": [round(pz, 2) for _, pz in rows],
             "unpaused_trials": len(clean),
             "unpaused_within_goal": sum(1 for v in clean if v < GOAL_MS),
+            "parts_ms": {
+                "last_command_after_kill": [_ms(a) for a, _, _ in parts],
+                "command_age_at_trip": [_ms(b) for _, b, _ in parts],
+                "board_after_trip": [_ms(c) for _, _, c in parts],
+            },
         }
     if a.json:
         a.json.write_text(json.dumps(report, indent=1) + "\n")

@@ -504,14 +504,16 @@ def _fifo_threads(pid: int) -> list[tuple[int, int]]:
     return out
 
 
-def test_the_device_thread_runs_at_realtime_priority_and_says_so(rig):
+def test_the_driver_runs_at_realtime_priority_and_says_so(rig):
     r = rig()
     ok, _ = r.h.set_param("realtime_priority", 10)
     assert not ok  # read-only: chosen at start
-    sched = r.h.fresh_diag()["device_thread_scheduling"]
+    sched = r.h.fresh_diag()["scheduling"]
     fifo = _fifo_threads(r.driver.pid)
-    if sched == "SCHED_FIFO priority 50":
-        assert fifo == [(os.SCHED_FIFO, 50)]  # that one thread, not the executor's
+    n_threads = len(list(Path(f"/proc/{r.driver.pid}/task").iterdir()))
+    if sched.startswith("SCHED_FIFO priority 50"):
+        # every thread: the device thread, the executor and the middleware's receivers
+        assert fifo == [(os.SCHED_FIFO, 50)] * n_threads
     else:  # no CAP_SYS_NICE: it says why, warns, and runs normally
         assert "SCHED_FIFO 50 refused" in sched, sched
         assert "refused" in r.driver.output()

@@ -7,7 +7,12 @@ import threading
 
 import pytest
 
-from crane_msgs_py.realtime import check_priority, current_policy, request_fifo
+from crane_msgs_py.realtime import (
+    check_priority,
+    current_policy,
+    request_fifo,
+    request_fifo_for_process,
+)
 
 
 @pytest.mark.parametrize("bad", [-1, 100, 2.5, True, "50", None])
@@ -43,3 +48,36 @@ def test_sched_fifo_changes_the_calling_thread_only():
     assert seen["policy"] == "SCHED_FIFO 7"
     assert current_policy() == "SCHED_OTHER 0"  # this (the main) thread is untouched
     assert os.sched_getscheduler(0) == os.SCHED_OTHER
+
+
+def test_a_whole_process_goes_under_sched_fifo_and_new_threads_inherit_it():
+    import subprocess
+    import sys
+
+    code = """
+import os, threading
+from crane_msgs_py.realtime import request_fifo_for_process, current_policy
+threading.Thread(target=lambda: threading.Event().wait(2), daemon=True).start()
+granted, how = request_fifo_for_process(9)
+seen = []
+t = threading.Thread(target=lambda: seen.append(current_policy()))
+t.start(); t.join()
+pols = {os.sched_getscheduler(int(x)) for x in os.listdir('/proc/self/task')}
+print(granted, '|', how, '|', current_policy(), '|', seen[0], '|', sorted(pols))
+"""
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=30, check=True
+    ).stdout.strip()
+    granted, how, main, child, pols = (f.strip() for f in out.split("|"))
+    if granted != "True":
+        assert "refused" in how and pols == f"[{os.SCHED_OTHER}]", out
+        pytest.skip(f"no CAP_SYS_NICE here: {how}")
+    assert how.startswith("SCHED_FIFO priority 9 (all ")
+    assert main == "SCHED_FIFO 9" and child == "SCHED_FIFO 9"
+    assert pols == f"[{os.SCHED_FIFO}]"
+
+
+def test_priority_0_for_a_process_changes_nothing():
+    before = current_policy()
+    assert request_fifo_for_process(0) == (False, "normal scheduling (realtime priority 0: off)")
+    assert current_policy() == before

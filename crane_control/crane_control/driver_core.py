@@ -549,7 +549,7 @@ class DriverCore:
             return
         lc = self.last_command_time
         if lc is None or now - lc > c.command_timeout:
-            age = "none received" if lc is None else f"{1e3 * (now - lc):.0f} ms"
+            age = "none received" if lc is None else f"{1e3 * (now - lc):.1f} ms"
             self._latch(
                 Fault.COMMAND_TIMEOUT,
                 now,

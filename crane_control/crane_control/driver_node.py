@@ -53,7 +53,7 @@ from crane_msgs_py.params import (
     string_descriptor,
 )
 from crane_msgs_py.qos import CONTROL_QOS, DIAGNOSTICS_QOS
-from crane_msgs_py.realtime import MAX_PRIORITY, check_priority, request_fifo
+from crane_msgs_py.realtime import MAX_PRIORITY, check_priority, request_fifo_for_process
 from crane_msgs_py.runtime import StartupError, main_for
 from crane_msgs_py.topics import DIAGNOSTICS, FORCE_COMMAND, JOINT_STATES
 from crane_sim.testbed_protocol import (
@@ -81,11 +81,11 @@ MIN_WAIT = 1e-4
 (which, under SCHED_FIFO, would take a whole core)."""
 
 DEFAULT_REALTIME_PRIORITY = 50
-"""SCHED_FIFO priority the device thread asks for (``realtime_priority``). Refused
-without CAP_SYS_NICE: then a warning, and normal scheduling. Measured on the 2-core VM
-(``scripts/measure_driver_failsafe``): with it a killed controller ends in 0 N on the
-board within 25 ms in every trial; without it, a busy machine delays the watchdog thread
-by up to 40 ms more (docs/driver.md, Measured)."""
+"""SCHED_FIFO priority of every thread of the driver (``realtime_priority``), as
+``chrt -f 50`` would give. Refused without CAP_SYS_NICE: then a warning, and normal
+scheduling. Why: on a busy machine normal-priority threads wait for a core, and the
+watchdog's clock only starts when a force_command is handed over (docs/driver.md,
+Measured)."""
 
 HEARTBEAT_PERIOD = 0.05
 """HEARTBEAT interval, sent whatever else is going on [s]."""
@@ -275,7 +275,15 @@ class DriverNode(Node):
         with self._lock:  # whatever a previous host left behind: 0 N, disarmed
             self._send(MotorCommand(0.0))
             self._send(Disarm())
-        self._stop = threading.Event()
+        # The whole process, middleware threads included: the watchdog's clock starts when
+        # the executor hands over a force_command, so a receive thread or an executor kept
+        # waiting by other load would make a dead controller's last command look fresh.
+        granted, self._rt_status = request_fifo_for_process(self._rt_priority)
+        if self._rt_priority and not granted:
+            self.get_logger().warning(self._rt_status)
+        elif granted:
+            self.get_logger().info(self._rt_status)
+        self._stop = threading.Event()  # the device thread inherits the scheduling
         self._thread = threading.Thread(target=self._io_loop, name="crane_driver_io", daemon=True)
         self._thread.start()
         self.get_logger().info(
@@ -317,7 +325,7 @@ class DriverNode(Node):
                 "realtime_priority",
                 DEFAULT_REALTIME_PRIORITY,
                 int_descriptor(
-                    "SCHED_FIFO priority of the device thread (0: normal scheduling)",
+                    "SCHED_FIFO priority of the driver's threads (0: normal scheduling)",
                     "1",
                     0,
                     MAX_PRIORITY,
@@ -355,11 +363,6 @@ class DriverNode(Node):
     # --- device I/O (reader thread) -----------------------------------------------------
 
     def _io_loop(self) -> None:
-        granted, self._rt_status = request_fifo(self._rt_priority)
-        if self._rt_priority and not granted:
-            self.get_logger().warning(f"device thread: {self._rt_status}")
-        elif granted:
-            self.get_logger().info(f"device thread: {self._rt_status}")
         while not self._stop.is_set():
             try:
                 self._io_once()
@@ -486,7 +489,7 @@ class DriverNode(Node):
                 "read_errors": self._read_errors,
                 "write_errors": self._write_errors,
                 "last_io_error": self._last_io_error or "none",
-                "device_thread_scheduling": self._rt_status,
+                "scheduling": self._rt_status,
             }
         if mode is Mode.FAULT:
             level, text = DiagnosticStatus.ERROR, f"fault: {values['faults']}"

@@ -52,6 +52,46 @@ def request_fifo(priority: int) -> tuple[bool, str]:
     return True, f"SCHED_FIFO priority {priority}"
 
 
+def request_fifo_for_process(priority: int) -> tuple[bool, str]:
+    """Put every thread of this process under ``SCHED_FIFO`` at ``priority``, as
+    ``chrt -f -a -p`` would: the middleware's receive threads and the executor as well as
+    the caller. Threads started later inherit the class of the thread that starts them.
+
+    Returns (granted, a sentence for the log / diagnostics); on a refusal no thread is
+    left changed."""
+    reason = check_priority(priority)
+    if reason:
+        raise ValueError(reason)
+    if priority == 0:
+        return False, "normal scheduling (realtime priority 0: off)"
+    try:
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError as e:
+        return False, f"normal scheduling: cannot list this process's threads: {e}"
+    done: list[tuple[int, int, os.sched_param]] = []
+    try:
+        for tid in tids:
+            try:
+                before = (os.sched_getscheduler(tid), os.sched_getparam(tid))
+                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+            except ProcessLookupError:
+                continue  # the thread ended meanwhile
+            done.append((tid, *before))
+    except PermissionError:
+        for tid, policy, param in done:  # all or nothing
+            try:
+                os.sched_setscheduler(tid, policy, param)
+            except OSError:
+                pass
+        return False, (
+            f"normal scheduling: SCHED_FIFO {priority} refused (needs CAP_SYS_NICE: root, "
+            "or an rtprio limit in /etc/security/limits.conf)"
+        )
+    except OSError as e:
+        return False, f"normal scheduling: SCHED_FIFO {priority} failed: {e}"
+    return True, f"SCHED_FIFO priority {priority} (all {len(done)} threads)"
+
+
 def current_policy() -> str:
     """The calling thread's scheduling class and priority, for a report."""
     if not hasattr(os, "sched_getscheduler"):
