@@ -104,13 +104,15 @@ PROBE_GAP_S = 0.003
 """A probe sleep of 1 ms that takes longer than this is recorded as a pause [s]."""
 
 
-def run_probe(path: str, priority: int) -> int:
-    """Sleeps 1 ms at a time (under SCHED_FIFO when allowed) and appends every longer gap
-    as ``start end`` (monotonic seconds) to ``path``: when no thread of this machine ran.
-    A FIFO thread that wakes late was not kept waiting by other threads, so what it
-    records are the pauses of the virtual machine itself."""
+def run_probe(path: str, priority: int, cpu: int) -> int:
+    """Sleeps 1 ms at a time on ``cpu`` (under SCHED_FIFO when allowed) and appends every
+    longer gap as ``start end`` (monotonic seconds) to ``path``. A FIFO thread that wakes
+    late was not kept waiting by other threads, so what it records are the pauses of that
+    virtual CPU itself, when the host ran something else: no thread on it ran then. One
+    probe per CPU, because the host pauses each virtual CPU on its own."""
     from crane_msgs_py.realtime import request_fifo
 
+    os.sched_setaffinity(0, {cpu})
     request_fifo(priority)
     stop = False
 
@@ -140,6 +142,17 @@ def paused_within(pauses: list[tuple[float, float]], a: float, b: float) -> floa
         if hi > lo:
             total += hi - lo
     return total
+
+
+def merge_pauses(lists: list[list[tuple[float, float]]]) -> list[tuple[float, float]]:
+    """The union of the probes' pauses (any CPU paused), as sorted, disjoint intervals."""
+    out: list[tuple[float, float]] = []
+    for s0, s1 in sorted(p for ps in lists for p in ps):
+        if out and s0 <= out[-1][1]:
+            out[-1] = (out[-1][0], max(out[-1][1], s1))
+        else:
+            out.append((s0, s1))
+    return out
 
 
 def read_pauses(path: Path) -> list[tuple[float, float]]:
@@ -417,12 +430,12 @@ def main(argv: list[str]) -> int:
     )
     p.add_argument("--json", type=Path, help="write the figures here")
     p.add_argument("--as-publisher", type=float, help=argparse.SUPPRESS)
-    p.add_argument("--as-probe", nargs=2, help=argparse.SUPPRESS)
+    p.add_argument("--as-probe", nargs=3, help=argparse.SUPPRESS)
     a = p.parse_args(argv)
     if a.as_publisher is not None:
         return run_publisher(a.as_publisher)
     if a.as_probe is not None:
-        return run_probe(a.as_probe[0], int(a.as_probe[1]))
+        return run_probe(a.as_probe[0], int(a.as_probe[1]), int(a.as_probe[2]))
     kind = a.controller
     if kind == "apdsmc" and not controller_available():
         sys.exit("error: apdsmc is not installed (crane_control.controller_node missing)")
@@ -433,11 +446,15 @@ def main(argv: list[str]) -> int:
         f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID')}, logs in {tmp}"
     )
     t_start = time.monotonic()
-    probe_file = tmp / "pauses.txt"
-    probe = subprocess.Popen(
-        [sys.executable, __file__, "--as-probe", str(probe_file), "90"],
-        start_new_session=True,
-    )
+    cpus = sorted(os.sched_getaffinity(0))
+    probe_files = [tmp / f"pauses-cpu{c}.txt" for c in cpus]
+    probes = [
+        subprocess.Popen(
+            [sys.executable, __file__, "--as-probe", str(f), "90", str(c)],
+            start_new_session=True,
+        )
+        for c, f in zip(cpus, probe_files, strict=True)
+    ]
     board = Board(tmp, a.realtime_priority)
     dlog = open(tmp / "driver.log", "wb")
     driver = subprocess.Popen(
@@ -540,9 +557,11 @@ def main(argv: list[str]) -> int:
                 os.killpg(proc.pid, signal.SIGINT)
                 proc.wait(10)
         board.stop()
-        probe.send_signal(signal.SIGTERM)
-        probe.wait(5)
-    pauses = read_pauses(probe_file)
+        for probe in probes:
+            probe.send_signal(signal.SIGTERM)
+            probe.wait(5)
+    per_cpu = [read_pauses(f) for f in probe_files]
+    pauses = merge_pauses(per_cpu)
 
     print(
         "\nTime from the fault to the board receiving 0 N / applying 0 N [ms] "
@@ -588,10 +607,12 @@ def main(argv: list[str]) -> int:
     span = time.monotonic() - t_start
     long = [b - a for a, b in pauses]
     print(
-        f"\nThe machine itself paused (a SCHED_FIFO probe sleeping 1 ms woke > "
-        f"{1e3 * PROBE_GAP_S:g} ms late) {len(long)} times in {span:.0f} s, "
+        f"\nThe virtual CPUs themselves paused (a SCHED_FIFO probe per CPU sleeping 1 ms woke > "
+        f"{1e3 * PROBE_GAP_S:g} ms late; per CPU "
+        + ", ".join(f"{len(ps)}" for ps in per_cpu)
+        + f" times in {span:.0f} s; either CPU: {len(long)}, "
         f"{sum(1 for g in long if g > 0.02)} of them > 20 ms, longest "
-        f"{1e3 * max(long, default=0.0):.0f} ms: no process of ours runs then."
+        f"{1e3 * max(long, default=0.0):.0f} ms): a thread on a paused CPU does not run."
     )
     kills = results["kill -9 controller"]
     report: dict[str, object] = {
@@ -599,6 +620,7 @@ def main(argv: list[str]) -> int:
         "realtime_priority": a.realtime_priority,
         "controller": kind,
         "machine_pauses": {
+            "per_cpu": [len(ps) for ps in per_cpu],
             "count": len(long),
             "over_20ms": sum(1 for g in long if g > 0.02),
             "longest_ms": 1e3 * max(long, default=0.0),
@@ -633,14 +655,14 @@ def main(argv: list[str]) -> int:
         )
         if clean:
             print(
-                f"  in the {len(clean)} trials no machine pause touched: "
+                f"  in the {len(clean)} trials no CPU pause touched: "
                 f"{sum(1 for v in clean if v < GOAL_MS)}/{len(clean)} within {GOAL_MS:g} ms, "
                 f"max {max(clean):.1f} ms"
             )
         for ap, pz in missed:
             print(
-                f"  missed: {ap:.1f} ms, of which the machine was paused {pz:.1f} ms "
-                f"({ap - pz:.1f} ms of our own)"
+                f"  missed: {ap:.1f} ms, with {pz:.1f} ms of machine pause inside it (a pause "
+                "across the 20 ms deadline delays the trip to its end)"
             )
         parts = kill_parts(kill_walls, [ap for ap, _ in rows], dlog_text())
         if parts:

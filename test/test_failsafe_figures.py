@@ -64,3 +64,10 @@ def test_an_unknown_fault_name_is_refused(fs):
     with pytest.raises(Exception, match="unknown fault"):
         fs._fault_list("kill,bogus")
     assert fs._fault_list("kill,nan") == "kill,nan"
+
+
+def test_the_pauses_of_both_cpus_are_merged_into_one_timeline(fs):
+    cpu0 = [(1.0, 1.010), (2.0, 2.004)]
+    cpu1 = [(1.005, 1.020), (3.0, 3.030)]
+    assert fs.merge_pauses([cpu0, cpu1]) == [(1.0, 1.020), (2.0, 2.004), (3.0, 3.030)]
+    assert fs.merge_pauses([[], []]) == []
