@@ -36,6 +36,8 @@ else:
         break
 os.environ.setdefault("PYTHONUNBUFFERED", "1")
 os.environ.setdefault("MPLBACKEND", "Agg")
+# The suite's transport for the tests' own nodes too (crane_msgs_py.middleware says why).
+os.environ.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
 
 from helpers import NodeProcess, executable
 

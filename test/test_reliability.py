@@ -361,6 +361,21 @@ def test_row06_when_the_controller_dies_the_sim_applies_zero_after_command_timeo
     assert sim.alive()
 
 
+def test_a_controller_killed_and_started_again_gets_samples_and_drives_again(start_node, watcher):
+    # A crashed controller can simply be started again. Over Fast DDS 2.14's shared memory
+    # a subscriber restarted after kill -9 could be matched yet get nothing from the running
+    # publisher (crane_msgs_py.middleware; seen after many kills on a loaded machine, which
+    # four restarts here do not reliably reproduce): the suite runs over UDP on loopback.
+    start_node("crane_sim", "sim")
+    w = watcher()
+    for k in range(4):
+        ctl = start_node("crane_control", "apdsmc")
+        n = len(w.records)
+        up(ctl, lambda n=n: len(w.records) > n + 300, f"start {k + 1}: no control steps")
+        ctl.signal(signal.SIGKILL)
+        assert ctl.wait(5.0) == -signal.SIGKILL
+
+
 # --- row 9: an adaptive estimate diverges --------------------------------------------------
 
 
