@@ -20,6 +20,7 @@ Latency is measured from the host monotonic time just before the fault is inject
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import itertools
 import json
@@ -390,6 +391,26 @@ def kill_parts(
     return out
 
 
+INJECT_PRIORITY = 60
+"""SCHED_FIFO priority of this script's thread while it stamps and injects a fault: above
+the driver and the board (50), so they cannot delay the injection after its stamp."""
+
+
+@contextlib.contextmanager
+def injecting():
+    """Stamp and inject without being preempted: a normal-priority thread could be kept
+    from the ``kill`` for milliseconds after taking the time by the very real-time
+    processes under test, which would count against them. Normal scheduling again after."""
+    from crane_msgs_py.realtime import request_fifo
+
+    policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+    request_fifo(INJECT_PRIORITY)  # refused: as before, at normal priority
+    try:
+        yield
+    finally:
+        os.sched_setscheduler(0, policy, param)
+
+
 def _ms(v: float) -> float | None:
     """A figure for the JSON: rounded, or null where the log had none."""
     return round(v, 2) if math.isfinite(v) else None
@@ -520,17 +541,18 @@ def main(argv: list[str]) -> int:
                     early[fault] += 1
                     continue
                 start = board.mark()
-                t0_wall, t0 = time.time(), time.monotonic()
-                if kill:
-                    os.killpg(ctl.pid, signal.SIGKILL)
-                elif fault == "nan command":
-                    op.publish_nan()
-                elif fault == "estop service":
-                    op.call("emergency_stop")
-                elif fault == "board silent":
-                    board.control("silence 0.3")
-                elif fault == "estop button":
-                    board.control("estop 1")
+                with injecting():
+                    t0_wall, t0 = time.time(), time.monotonic()
+                    if kill:
+                        os.killpg(ctl.pid, signal.SIGKILL)
+                    elif fault == "nan command":
+                        op.publish_nan()
+                    elif fault == "estop service":
+                        op.call("emergency_stop")
+                    elif fault == "board silent":
+                        board.control("silence 0.3")
+                    elif fault == "estop button":
+                        board.control("estop 1")
                 z = board.zero_after(t0, start)
                 if fault == "estop button":
                     board.control("estop 0")
