@@ -64,7 +64,10 @@ EVENT_LATENCY_S = 0.02
 (``event_latency_ns`` of :func:`crane_msgs_py.runtime.run_nodes`; at most
 ``flush_period``). Nothing of the logger is urgent, and taking 2 x 20 records per wake-up
 instead of one each saves ~2000 wake-ups of its main thread a second; the queues hold 1 s
-(``LOGGING_QOS``, ``RECORD_QOS``)."""
+(``LOGGING_QOS``, ``RECORD_QOS``). A/B with ``scripts/bench`` (docs/performance.md): 0
+(each event at once) cost the logger 29-32 % of a core against 16-19 % at 20 ms, and 5 ms
+22 %, with no fewer missed control updates: the bursts do not delay the controller
+measurably."""
 
 
 def _plain(v: object) -> object:
