@@ -69,3 +69,56 @@ def test_nodes_talk_over_udp_unless_the_user_chose_a_transport():
     assert env == {"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
     mine = {"FASTDDS_BUILTIN_TRANSPORTS": "DEFAULT"}
     assert middleware.apply_defaults(mine) == "DEFAULT"  # the user's choice stands
+
+
+CHILD = """
+import sys
+from rclpy.node import Node
+from std_msgs.msg import Float64
+from crane_msgs_py.qos import CONTROL_QOS
+from crane_msgs_py.runtime import run_nodes
+
+class Patient(Node):
+    event_latency_ns = 3_600 * 10**9  # after its first turn the loop never drains by itself
+
+    def __init__(self):
+        super().__init__("patient_listener")
+        self.got = []
+        self.create_subscription(Float64, "patient_topic", self.got.append, CONTROL_QOS)
+
+    def on_shutdown(self):
+        print("GOT", [m.data for m in self.got], flush=True)
+
+print("READY", flush=True)
+sys.exit(run_nodes([Patient], sys.argv[:1]))
+"""
+
+
+def test_events_let_wait_are_still_run_when_the_node_is_stopped(ros_context, tmp_path):
+    import signal
+    import subprocess
+    import sys
+
+    child = subprocess.Popen(
+        [sys.executable, "-c", CHILD], stdout=subprocess.PIPE, stderr=subprocess.STDOUT
+    )
+    node = Node("patient_talker", context=ros_context)
+    pub = node.create_publisher(Float64, "patient_topic", CONTROL_QOS)
+    ex = make_executor(context=ros_context)
+    ex.add_node(node)
+    try:
+        assert _spin_until(ex, lambda: pub.get_subscription_count() >= 1, 30.0)
+        time.sleep(0.5)  # its loop has made its first turn: from now on events only queue
+        for k in range(5):
+            pub.publish(Float64(data=float(k)))
+        _spin_until(ex, lambda: False, 1.0)  # delivered to its reader meanwhile
+        child.send_signal(signal.SIGINT)
+        out, _ = child.communicate(timeout=20)
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+        ex.shutdown()
+        node.destroy_node()
+    assert child.returncode == 0, out
+    assert "GOT [0.0, 1.0, 2.0, 3.0, 4.0]" in out.decode(), out

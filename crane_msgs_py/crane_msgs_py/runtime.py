@@ -122,11 +122,12 @@ def _spin(ex, nodes: Sequence[Node], stop: threading.Event) -> None:
         now = monotonic_ns()
         if now >= next_check:
             next_check = now + check_ns
-            if stop.is_set() or not ok():
+            if stop.is_set() or not ok() or any(getattr(n, "finished", False) for n in nodes):
+                if hold > 0 and ok():
+                    # Events that were let wait are still queued: run them, or a record
+                    # the logger had already received would be lost at Ctrl-C.
+                    spin_until(never, 0.0)
                 return
-            for n in nodes:
-                if getattr(n, "finished", False):
-                    return
 
 
 def run_nodes(
