@@ -62,7 +62,12 @@ granted, how = request_fifo_for_process(9)
 seen = []
 t = threading.Thread(target=lambda: seen.append(current_policy()))
 t.start(); t.join()
-pols = {os.sched_getscheduler(int(x)) for x in os.listdir('/proc/self/task')}
+def policy(tid):
+    try:
+        return os.sched_getscheduler(tid)
+    except ProcessLookupError:  # a thread that just ended can still be listed
+        return None
+pols = {policy(int(x)) for x in os.listdir('/proc/self/task')} - {None}
 print(granted, '|', how, '|', current_policy(), '|', seen[0], '|', sorted(pols))
 """
     out = subprocess.run(
