@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import csv
-import importlib.util
 import math
 import subprocess
 import sys
@@ -13,17 +12,14 @@ import pytest
 from crane_control.laws import LAWS
 from crane_sim.model import CraneParams, case3_disturbance
 
-from helpers import ROOT
+from helpers import ROOT, load_script
 
 SCRIPT = ROOT / "scripts" / "compare.py"
 
 
 @pytest.fixture(scope="module")
 def compare():
-    spec = importlib.util.spec_from_file_location("compare", SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("compare")
 
 
 def test_cases_come_from_the_params_files_and_the_laws_keep_the_nominal_plant(compare):

@@ -3,22 +3,16 @@ driver log's watchdog trips, and the board record's tail. Pure functions, no pro
 
 from __future__ import annotations
 
-import importlib.util
 import math
 
 import pytest
 
-from helpers import ROOT
-
-SCRIPT = ROOT / "scripts" / "measure_driver_failsafe.py"
+from helpers import load_script
 
 
 @pytest.fixture(scope="module")
 def fs():
-    spec = importlib.util.spec_from_file_location("measure_driver_failsafe", SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("measure_driver_failsafe")
 
 
 def test_a_pause_counts_only_where_it_overlaps_the_window_beyond_the_probes_own_sleep(fs):

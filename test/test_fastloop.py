@@ -8,7 +8,6 @@ law is left in. No timing here: scripts/bench measures the speed.
 
 from __future__ import annotations
 
-import importlib.util
 import math
 
 import numpy as np
@@ -19,17 +18,9 @@ from crane_control.laws import LAWS, APDSMCLaw
 from crane_control.simulate import simulate
 from crane_sim.model import CraneParams, PayloadPulse, PlantState
 
-from helpers import ROOT
+from helpers import load_script
 
-
-def _compare_script():
-    spec = importlib.util.spec_from_file_location("compare", ROOT / "scripts" / "compare.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-COMPARE = _compare_script()
+COMPARE = load_script("compare")
 PARAM_CASES = tuple(COMPARE.CASES)  # every case of params/ (testbed.yaml + the case files)
 TABLE1 = COMPARE.table1_gains()["apdsmc"]
 

@@ -257,8 +257,6 @@ class DriverNode(Node):
         self._write_errors = 0
         self._last_io_error = ""
         self._diag_prev = (time.monotonic(), 0, 0)
-        self._rt_priority = conn["realtime_priority"]
-        self._rt_status = "not started"
 
         self._writer = JointStateWriter()
         self._pub = self.create_publisher(JointState, JOINT_STATES, CONTROL_QOS)
@@ -278,8 +276,9 @@ class DriverNode(Node):
         # The whole process, middleware threads included: the watchdog's clock starts when
         # the executor hands over a force_command, so a receive thread or an executor kept
         # waiting by other load would make a dead controller's last command look fresh.
-        granted, self._rt_status = request_fifo_for_process(self._rt_priority)
-        if self._rt_priority and not granted:
+        priority = conn["realtime_priority"]
+        granted, self._rt_status = request_fifo_for_process(priority)
+        if priority and not granted:
             self.get_logger().warning(self._rt_status)
         elif granted:
             self.get_logger().info(self._rt_status)

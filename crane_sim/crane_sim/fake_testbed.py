@@ -194,8 +194,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     g.add_argument("--drop-every", type=int, default=0, help="drop every N-th state frame")
     g.add_argument("--corrupt-every", type=int, default=0, help="corrupt every N-th frame")
     a = p.parse_args(argv)
-    if check_priority(a.realtime_priority):
-        p.error(check_priority(a.realtime_priority))
+    reason = check_priority(a.realtime_priority)
+    if reason:
+        p.error(reason)
     if a.no_udp and not (a.pty or a.pty_link):
         p.error("--no-udp needs --pty or --pty-link: the board must have a link")
     return a
