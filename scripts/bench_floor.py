@@ -41,7 +41,7 @@ from crane_msgs_py import topics
 from crane_msgs_py.convert import JointStateWriter
 from crane_msgs_py.qos import CONTROL_QOS
 from crane_msgs_py.runtime import PolledSubscription, run_nodes
-from crane_sim.plant import AnswerTiming, SampleClock
+from crane_sim.plant import AnswerTiming, SampleClock, SettleGate
 from crane_sim.sim_node import (
     CATCH_UP_STEPS_PER_TICK,
     DEFAULT_TICKS_PER_STEP,
@@ -91,7 +91,7 @@ class Ping(Node):
         )
         self.event_latency_ns = 0  # for run_nodes (set by take_pacing)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._matched_since: float | None = None
+        self._match_gate = SettleGate(SETTLE_S)
         self._poll = self.create_timer(0.01, self._wait_for_peer, clock=self._steady)
         self._tick_timer = None
         self._started = False
@@ -99,14 +99,7 @@ class Ping(Node):
 
     def _wait_for_peer(self) -> None:
         matched = self._pub.get_subscription_count() >= 1 and self._sub.get_publisher_count() >= 1
-        now = time.monotonic()
-        if not matched:
-            self._matched_since = None
-            return
-        if self._matched_since is None:
-            self._matched_since = now
-            return
-        if now - self._matched_since < SETTLE_S:
+        if not self._match_gate.update(matched, time.monotonic()):
             return
         self._poll.cancel()
         self.destroy_timer(self._poll)

@@ -15,7 +15,7 @@ from crane_sim.model import (
     rk4_step,
     simulate_open_loop,
 )
-from crane_sim.plant import Plant, SampleClock, validate_settings
+from crane_sim.plant import Plant, SampleClock, SettleGate, validate_settings
 
 DT = 1e-3
 P = CraneParams()
@@ -339,3 +339,14 @@ def test_answer_timing_without_answers_reports_nan_not_zero():
     from crane_sim.plant import AnswerTiming
 
     assert math.isnan(AnswerTiming().percentile_us(50))
+
+
+def test_the_match_gate_opens_only_after_the_match_held_for_the_settle_time():
+    gate = SettleGate(0.25)
+    assert not gate.update(False, 0.0)
+    assert not gate.update(True, 1.0)  # matched: the wait begins
+    assert not gate.update(True, 1.2)
+    assert not gate.update(False, 1.3)  # lost again: start over
+    assert not gate.update(True, 1.4)
+    assert not gate.update(True, 1.64)
+    assert gate.update(True, 1.65)  # held 0.25 s without a break

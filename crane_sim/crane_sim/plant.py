@@ -243,6 +243,29 @@ class Plant:
         self.params = replace(self.params, **changes).checked()
 
 
+class SettleGate:
+    """Opens once a condition has held for ``settle_s`` without a break.
+
+    For "both directions are matched" before the first sample: discovery reports a match a
+    little before the middleware delivers on it, so a sample sent at once can be lost. A
+    break (the match lost again) starts the wait over.
+    """
+
+    def __init__(self, settle_s: float) -> None:
+        self.settle_s = settle_s
+        self._since: float | None = None  # [s] when the condition last began to hold
+
+    def update(self, held: bool, now: float) -> bool:
+        """The condition's state at ``now`` [s]; True once it has held for ``settle_s``."""
+        if not held:
+            self._since = None
+            return False
+        if self._since is None:
+            self._since = now
+            return False
+        return now - self._since >= self.settle_s
+
+
 class SampleClock:
     """Stamps of the samples and, in realtime mode, their deadlines (integer ns).
 

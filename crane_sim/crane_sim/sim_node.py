@@ -68,7 +68,14 @@ from crane_msgs_py.topics import (
     LOCKSTEP_T0_NS,
 )
 from crane_sim.model import PARAM_UNITS, CraneParams, PayloadPulse, PlantState
-from crane_sim.plant import MODES, AnswerTiming, Plant, SampleClock, validate_settings
+from crane_sim.plant import (
+    MODES,
+    AnswerTiming,
+    Plant,
+    SampleClock,
+    SettleGate,
+    validate_settings,
+)
 
 CATCH_UP_STEPS_PER_TICK = 4
 """Realtime: at most this many steps per pacing decision (a call of the loop's pacing or
@@ -263,7 +270,7 @@ class CraneSimNode(Node):
         self.event_latency_ns = 0  # for run_nodes (set by take_pacing)
 
         self._lockstep_started = False
-        self._matched_since: float | None = None
+        self._match_gate = SettleGate(LOCKSTEP_SETTLE_S)
         self._last_publish_mono = time.monotonic()
         if self._lockstep:
             self._clock_pub = self.create_publisher(ClockMsg, CLOCK, CLOCK_QOS)
@@ -489,14 +496,7 @@ class CraneSimNode(Node):
             self._js_pub.get_subscription_count() >= int(self._values["lockstep_min_subscribers"])
             and self._force_sub.get_publisher_count() >= 1
         )
-        now = time.monotonic()
-        if not matched:
-            self._matched_since = None
-            return
-        if self._matched_since is None:
-            self._matched_since = now
-            return
-        if now - self._matched_since < LOCKSTEP_SETTLE_S:
+        if not self._match_gate.update(matched, time.monotonic()):
             return
         self._poll_timer.cancel()
         self.destroy_timer(self._poll_timer)
