@@ -33,7 +33,6 @@ import statistics
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 
@@ -270,6 +269,8 @@ class Operator:
         from rclpy.experimental import EventsExecutor
         from std_srvs.srv import Trigger
 
+        from crane_msgs_py.runtime import BackgroundSpin
+
         rclpy.init(args=[])
         self.node = rclpy.create_node("failsafe_operator")
         self._Trigger = Trigger
@@ -285,13 +286,7 @@ class Operator:
         self.nan_pub = self.node.create_publisher(Float64, "force_command", CONTROL_QOS)
         self.ex = EventsExecutor()
         self.ex.add_node(self.node)
-        self._stop = threading.Event()
-        self._t = threading.Thread(target=self._spin, daemon=True)
-        self._t.start()
-
-    def _spin(self) -> None:
-        while not self._stop.is_set():
-            self.ex.spin_once(timeout_sec=0.05)
+        self._spin = BackgroundSpin(self.ex)
 
     def call(self, name: str) -> tuple[bool, str]:
         c = self.clients[name]
@@ -311,8 +306,7 @@ class Operator:
     def close(self) -> None:
         import rclpy
 
-        self._stop.set()
-        self._t.join(2.0)
+        self._spin.stop()
         self.ex.shutdown()
         self.node.destroy_node()
         rclpy.try_shutdown()

@@ -109,7 +109,7 @@ class Monitor:
         from rclpy.signals import SignalHandlerOptions
 
         from crane_msgs_py.qos import DIAGNOSTICS_QOS
-        from crane_msgs_py.runtime import make_executor
+        from crane_msgs_py.runtime import BackgroundSpin, make_executor
         from crane_msgs_py.topics import DIAGNOSTICS
 
         self._ctx = Context()
@@ -138,18 +138,11 @@ class Monitor:
         self._ex = make_executor("single", context=self._ctx)
         self._ex.add_node(self.node)
         self.errors: list[str] = []
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
+        self._spin = BackgroundSpin(self._ex, on_error=self._spin_error)
 
-    def _spin(self) -> None:
-        while not self._stop.is_set():
-            try:
-                self._ex.spin_once(timeout_sec=0.05)
-            except Exception as e:  # keep listening; the figures say it happened
-                self.errors.append(f"{type(e).__name__}: {e}")
-                print(f"warning: monitor: {self.errors[-1]}", file=sys.stderr)
-                time.sleep(0.05)
+    def _spin_error(self, e: Exception) -> None:  # keep listening; the figures say it happened
+        self.errors.append(f"{type(e).__name__}: {e}")
+        print(f"warning: monitor: {self.errors[-1]}", file=sys.stderr)
 
     def history(self, who: str) -> list[tuple[float, int, str, dict[str, str]]]:
         with self._lock:
@@ -178,7 +171,7 @@ class Monitor:
                 return int(vals[-1])
             time.sleep(0.05)
         seen = [(round(t - after, 2), kv.get(key)) for t, _, _, kv in self.history(who)[-12:]]
-        alive = self._thread.is_alive()
+        alive = self._spin.alive()
         n = self.node
         print(
             f"warning: {who}'s {key} did not settle; last statuses (s after, value): {seen}; "
@@ -189,8 +182,7 @@ class Monitor:
         return None
 
     def close(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=2.0)
+        self._spin.stop()
         self._ex.shutdown()
         self.node.destroy_node()
         self._ctx.try_shutdown()

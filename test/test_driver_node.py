@@ -18,7 +18,6 @@ import math
 import os
 import socket
 import subprocess
-import threading
 import time
 from collections import deque
 from pathlib import Path
@@ -124,6 +123,7 @@ class Harness:
         from std_srvs.srv import Trigger
 
         from crane_msgs_py.qos import CONTROL_QOS, DIAGNOSTICS_QOS
+        from crane_msgs_py.runtime import BackgroundSpin
         from crane_msgs_py.topics import DIAGNOSTICS, FORCE_COMMAND, JOINT_STATES
 
         self._Float64, self._Trigger = Float64, Trigger
@@ -147,13 +147,7 @@ class Harness:
         self.params = AsyncParameterClient(self.node, "crane_driver")
         self.executor = EventsExecutor(context=context)
         self.executor.add_node(self.node)
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _spin(self) -> None:
-        while not self._stop.is_set():
-            self.executor.spin_once(timeout_sec=0.05)
+        self._spin = BackgroundSpin(self.executor)
 
     def _tick(self) -> None:
         if self.force is not None:
@@ -201,8 +195,7 @@ class Harness:
         return self.diag
 
     def close(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=2.0)
+        self._spin.stop()
         self.executor.shutdown()
         self.node.destroy_node()
 

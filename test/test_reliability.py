@@ -62,7 +62,7 @@ class Watcher:
         from crane_control.csvlog import Float64MultiArrayDecoder
         from crane_msgs_py.convert import JointStateWriter
         from crane_msgs_py.qos import CONTROL_QOS, DIAGNOSTICS_QOS, LOGGING_QOS
-        from crane_msgs_py.runtime import make_executor
+        from crane_msgs_py.runtime import BackgroundSpin, make_executor
         from crane_msgs_py.topics import (
             CONTROLLER_STATE,
             DIAGNOSTICS,
@@ -99,13 +99,7 @@ class Watcher:
         self.node.create_timer(0.005, self._tick)
         self.ex = make_executor("events", context=ctx)
         self.ex.add_node(self.node)
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _spin(self) -> None:
-        while not self._stop.is_set():
-            self.ex.spin_once(timeout_sec=0.05)
+        self._spin = BackgroundSpin(self.ex)
 
     def _on_state(self, m) -> None:
         st = m.header.stamp
@@ -171,8 +165,7 @@ class Watcher:
     def close(self) -> None:
         self.force = None
         self.plant = False
-        self._stop.set()
-        self._thread.join(timeout=2.0)
+        self._spin.stop()
         self.ex.shutdown()
         self.node.destroy_node()
 

@@ -122,3 +122,32 @@ def test_events_let_wait_are_still_run_when_the_node_is_stopped(ros_context, tmp
         node.destroy_node()
     assert child.returncode == 0, out
     assert "GOT [0.0, 1.0, 2.0, 3.0, 4.0]" in out.decode(), out
+
+
+def test_a_background_spin_reports_a_failing_callback_and_goes_on_until_stopped(ros_context):
+    from crane_msgs_py.runtime import BackgroundSpin
+
+    node = Node("background_spin_test", context=ros_context)
+    calls: list[int] = []
+
+    def tick() -> None:
+        calls.append(1)
+        if len(calls) == 1:
+            raise RuntimeError("boom")
+
+    node.create_timer(0.01, tick)
+    ex = make_executor(context=ros_context)
+    ex.add_node(node)
+    errors: list[Exception] = []
+    spin = BackgroundSpin(ex, on_error=errors.append)
+    try:
+        end = time.monotonic() + 20.0
+        while len(calls) < 3 and time.monotonic() < end:
+            time.sleep(0.01)
+        assert len(calls) >= 3 and spin.alive()
+        assert [str(e) for e in errors] == ["boom"]
+    finally:
+        spin.stop()
+        ex.shutdown()
+        node.destroy_node()
+    assert not spin.alive()

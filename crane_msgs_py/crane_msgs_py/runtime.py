@@ -202,6 +202,39 @@ def run_nodes(
     return rc
 
 
+class BackgroundSpin:
+    """Spins ``executor`` in a daemon thread until :meth:`stop`: for a test's or a
+    script's own listening node while its main thread does other things (not for the
+    suite's nodes, which :func:`run_nodes` spins). An exception from a callback ends the
+    thread, unless ``on_error`` is given: it gets the exception, and spinning goes on
+    after a pause of :data:`SPIN_TIMEOUT_S`."""
+
+    def __init__(self, executor, on_error: Callable[[Exception], None] | None = None) -> None:
+        self._ex = executor
+        self._on_error = on_error
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                self._ex.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+            except Exception as e:
+                if self._on_error is None:
+                    raise
+                self._on_error(e)
+                time.sleep(SPIN_TIMEOUT_S)
+
+    def alive(self) -> bool:
+        return self._thread.is_alive()
+
+    def stop(self, timeout: float = 2.0) -> None:
+        """Ends the thread (within about :data:`SPIN_TIMEOUT_S`); the executor stays."""
+        self._stop.set()
+        self._thread.join(timeout=timeout)
+
+
 class PolledSubscription:
     """A subscription the executor never sees: its owner takes the messages when it wants
     them (:meth:`take`), each with the time the middleware received it.
