@@ -4,9 +4,6 @@ CRANE_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 export CRANE_ROOT
 # Hard rule: DDS discovery never leaves this machine.
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-# Fast DDS over UDP on loopback, not shared memory: a killed process restarted gets no data
-# over shared memory (crane_msgs_py/middleware.py says why). Nodes set it too, for ros2 run.
-export FASTDDS_BUILTIN_TRANSPORTS="${FASTDDS_BUILTIN_TRANSPORTS:-UDPv4}"
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( ($$ % 100) + 110 ))}"
 export PYTHONUNBUFFERED=1
 export MPLBACKEND=Agg

@@ -16,8 +16,6 @@ from pathlib import Path
 
 import pytest
 
-from crane_msgs_py import middleware
-
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 if "CRANE_TEST_DOMAIN_ID" in os.environ:
     os.environ["ROS_DOMAIN_ID"] = os.environ["CRANE_TEST_DOMAIN_ID"]
@@ -38,8 +36,6 @@ else:
         break
 os.environ.setdefault("PYTHONUNBUFFERED", "1")
 os.environ.setdefault("MPLBACKEND", "Agg")
-# The suite's transport for the tests' own nodes too (crane_msgs_py.middleware says why).
-os.environ.setdefault(middleware.TRANSPORT_VARIABLE, middleware.TRANSPORT)
 
 from helpers import NodeProcess, executable
 

@@ -355,10 +355,10 @@ def test_row06_when_the_controller_dies_the_sim_applies_zero_after_command_timeo
 
 
 def test_a_controller_killed_and_started_again_gets_samples_and_drives_again(start_node, watcher):
-    # A crashed controller can simply be started again. Over Fast DDS 2.14's shared memory
-    # a subscriber restarted after kill -9 could be matched yet get nothing from the running
-    # publisher (crane_msgs_py.middleware; seen after many kills on a loaded machine, which
-    # four restarts here do not reliably reproduce): the suite runs over UDP on loopback.
+    # A crashed controller can simply be started again. Once, after many kills on a loaded
+    # machine, each restarted controller was matched yet got nothing from the running driver
+    # (docs/driver.md); not explained, and not reliably reproduced by four restarts here.
+    # The nodes run over Fast DDS shared memory (LOCALHOST discovery: rmw_fastrtps picks it).
     start_node("crane_sim", "sim")
     w = watcher()
     for k in range(4):

@@ -61,16 +61,6 @@ def test_a_polled_subscription_is_taken_by_its_owner_in_order_with_arrival_times
         node.destroy_node()
 
 
-def test_nodes_talk_over_udp_unless_the_user_chose_a_transport():
-    from crane_msgs_py import middleware
-
-    env: dict[str, str] = {}
-    assert middleware.apply_defaults(env) == "UDPv4"
-    assert env == {"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
-    mine = {"FASTDDS_BUILTIN_TRANSPORTS": "DEFAULT"}
-    assert middleware.apply_defaults(mine) == "DEFAULT"  # the user's choice stands
-
-
 CHILD = """
 import sys
 from rclpy.node import Node

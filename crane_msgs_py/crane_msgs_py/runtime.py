@@ -37,8 +37,6 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
-from crane_msgs_py import middleware
-
 SPIN_TIMEOUT_S = 0.05
 """Longest the executor waits for a callback before the loop looks at the stop flag [s]."""
 
@@ -166,7 +164,6 @@ def run_nodes(
     def _request_stop(signum, frame):
         stop.set()
 
-    middleware.apply_defaults()
     rclpy.init(
         args=list(args) if args is not None else None,
         signal_handler_options=SignalHandlerOptions.NO,
