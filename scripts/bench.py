@@ -6,6 +6,11 @@
 
 Phases, in this order (each ROS phase measures ``--duration`` seconds after a warm-up):
 
+``wake``
+    ``bench_wake.py``: a process without ROS that only sleeps to 1 kHz deadlines for
+    ``WAKE_S`` seconds: what this machine charges for a wake-up (µs of CPU each). The
+    table prints, for every process, its wake-ups per second times that price: the part of
+    its CPU that waking alone would cost.
 ``floor``
     ``bench_floor.py`` ping and echo as two processes: JointState at 1 kHz paced like the
     simulator -> Float64 back, same QoS, executor and spin loop as the suite.
@@ -48,7 +53,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from experiment import PARAMS, ROOT, Proc, exe
 
-PHASES = ("floor", "suite", "inprocess", "offline")
+PHASES = ("wake", "floor", "suite", "inprocess", "offline")
 WARMUP_S = 2.0
 """After the loop has started, wait this long before the CPU window opens [s]."""
 START_TIMEOUT_S = 60.0
@@ -57,6 +62,9 @@ MOVE_PERIOD_S = 10.0
 TARGETS = (0.0, 0.6)
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 BENCH_FLOOR = Path(__file__).resolve().parent / "bench_floor.py"
+BENCH_WAKE = Path(__file__).resolve().parent / "bench_wake.py"
+WAKE_S = 10.0
+"""Length of the wake phase [s] (its figure is a mean over ~10 000 wake-ups)."""
 
 
 # --- /proc ---------------------------------------------------------------------------------
@@ -256,14 +264,22 @@ def stop_all(procs: list[Proc]) -> dict[str, int]:
 # --- phases --------------------------------------------------------------------------------
 
 
-def run_floor(out: Path, duration: float, inprocess: bool) -> dict:
+def realtime(argv: list[str], priority: int) -> list[str]:
+    """``argv`` run with every thread under SCHED_FIFO ``priority`` (0: as it is), as a
+    user would start a node: ``chrt -f 50 ros2 run crane_control apdsmc``."""
+    return ["chrt", "-f", str(priority), *argv] if priority else argv
+
+
+def run_floor(out: Path, duration: float, inprocess: bool, rt: int = 0) -> dict:
     py = sys.executable
     if inprocess:
-        ping = Proc("floor", [py, str(BENCH_FLOOR), "inprocess"], out / "floor-inprocess.log")
+        ping = Proc(
+            "floor", realtime([py, str(BENCH_FLOOR), "inprocess"], rt), out / "floor-inprocess.log"
+        )
         procs = [ping]
     else:
-        echo = Proc("echo", [py, str(BENCH_FLOOR), "echo"], out / "floor-echo.log")
-        ping = Proc("ping", [py, str(BENCH_FLOOR), "ping"], out / "floor-ping.log")
+        echo = Proc("echo", realtime([py, str(BENCH_FLOOR), "echo"], rt), out / "floor-echo.log")
+        ping = Proc("ping", realtime([py, str(BENCH_FLOOR), "ping"], rt), out / "floor-ping.log")
         procs = [echo, ping]
     try:
         wait_for(
@@ -300,7 +316,7 @@ def _suite_result(sim_log: Path, run: Path, win: dict, rcs: dict, moves: int) ->
     return res
 
 
-def run_suite(out: Path, duration: float, mover: TargetMover) -> dict:
+def run_suite(out: Path, duration: float, mover: TargetMover, rt: int = 0) -> dict:
     run = out / "suite-run"
     testbed = ["--params-file", str(PARAMS / "testbed.yaml")]
     table1 = ["--params-file", str(PARAMS / "table1.yaml")]
@@ -311,10 +327,14 @@ def run_suite(out: Path, duration: float, mover: TargetMover) -> dict:
     )
     controller = Proc(
         "controller",
-        [exe("crane_control", "apdsmc"), "--ros-args", *testbed, *table1],
+        realtime([exe("crane_control", "apdsmc"), "--ros-args", *testbed, *table1], rt),
         out / "suite-controller.log",
     )
-    sim = Proc("sim", [exe("crane_sim", "sim"), "--ros-args", *testbed], out / "suite-sim.log")
+    sim = Proc(
+        "sim",
+        realtime([exe("crane_sim", "sim"), "--ros-args", *testbed], rt),
+        out / "suite-sim.log",
+    )
     procs = [logger, controller, sim]
     try:
         wait_for(
@@ -327,22 +347,25 @@ def run_suite(out: Path, duration: float, mover: TargetMover) -> dict:
     return _suite_result(sim.log, run, win, rcs, mover.moves)
 
 
-def run_suite_inprocess(out: Path, duration: float, mover: TargetMover) -> dict:
+def run_suite_inprocess(out: Path, duration: float, mover: TargetMover, rt: int = 0) -> dict:
     run = out / "inprocess-run"
     bringup = Proc(
         "bringup",
-        [
-            sys.executable,
-            "-m",
-            "crane_control.bringup",
-            "--ros-args",
-            "--params-file",
-            str(PARAMS / "testbed.yaml"),
-            "--params-file",
-            str(PARAMS / "table1.yaml"),
-            "-p",
-            f"crane_logger:output_dir:={run}",
-        ],
+        realtime(
+            [
+                sys.executable,
+                "-m",
+                "crane_control.bringup",
+                "--ros-args",
+                "--params-file",
+                str(PARAMS / "testbed.yaml"),
+                "--params-file",
+                str(PARAMS / "table1.yaml"),
+                "-p",
+                f"crane_logger:output_dir:={run}",
+            ],
+            rt,
+        ),
         out / "inprocess-bringup.log",
     )
     try:
@@ -356,6 +379,28 @@ def run_suite_inprocess(out: Path, duration: float, mover: TargetMover) -> dict:
     finally:
         rcs = stop_all([bringup])
     return _suite_result(bringup.log, run, win, rcs, mover.moves)
+
+
+def run_wake(out: Path) -> dict:
+    wake = Proc(
+        "wake", [sys.executable, str(BENCH_WAKE), "--duration", str(WAKE_S)], out / "wake.log"
+    )
+    end = time.monotonic() + WAKE_S + START_TIMEOUT_S
+    while wake.alive() and time.monotonic() < end:
+        time.sleep(0.1)
+    stop_all([wake])
+    return json_line(wake.log, "WAKE")
+
+
+def add_wake_share(data: dict) -> None:
+    """Per process: wake-ups/s x the price of one (phase wake) = CPU % of waking alone."""
+    price = _get(data, "wake.us_per_wakeup")
+    if math.isnan(price):
+        return
+    for phase in ("floor", "suite", "inprocess_floor", "inprocess"):
+        res = data.get(phase)
+        if res and "wakeups_per_s" in res:
+            res["wake_cpu_pct"] = {n: w * price * 1e-4 for n, w in res["wakeups_per_s"].items()}
 
 
 def run_offline(repeats: int = 7) -> dict:
@@ -459,6 +504,10 @@ def table(data: dict) -> str:
         ("wake-ups/s controller", "wakeups_per_s.controller", 0),
         ("wake-ups/s logger", "wakeups_per_s.logger", 0),
         ("wake-ups/s one process", "wakeups_per_s.total", 0),
+        ("  x price: CPU of waking, plant [%]", "wake_cpu_pct.plant", 1),
+        ("  x price: CPU of waking, controller [%]", "wake_cpu_pct.controller", 1),
+        ("  x price: CPU of waking, logger [%]", "wake_cpu_pct.logger", 1),
+        ("  x price: CPU of waking, one process [%]", "wake_cpu_pct.total", 1),
         ("machine busy, all cores [%]", "machine.busy_pct_of_all_cores", 0),
         ("steal [%]", "machine.steal_pct", 1),
     ]
@@ -470,6 +519,13 @@ def table(data: dict) -> str:
         if all(v == "-" for v in vals):
             continue
         lines.append(f"{label:<{w0}}" + "".join(f"{v:>15}" for v in vals))
+    wake = data.get("wake")
+    if wake:
+        lines.append(
+            f"wake-up price: {wake['us_per_wakeup']:.0f} us of CPU each (a process that only "
+            f"sleeps to 1 kHz deadlines: {wake['cpu_pct']:.1f} % of a core, "
+            f"{wake['wakeups_per_s']:.0f} wake-ups/s)"
+        )
     off = data.get("offline")
     if off:
         lines.append(
@@ -501,11 +557,22 @@ def main(argv: list[str]) -> int:
         "--phases", default=",".join(PHASES), help=f"comma-separated subset of {PHASES}"
     )
     p.add_argument("--out", type=Path, help="folder for node logs (default runs/bench-<stamp>)")
+    p.add_argument(
+        "--realtime-priority",
+        type=int,
+        default=0,
+        metavar="N",
+        help="run the loop's processes (ping and echo, sim and controller, the in-process "
+        "ones; not the logger) under SCHED_FIFO N with chrt (0: normal scheduling, default)",
+    )
     a = p.parse_args(argv)
     phases = [s.strip() for s in a.phases.split(",") if s.strip()]
     bad = [s for s in phases if s not in PHASES]
     if bad or a.duration <= 0:
         p.error(f"unknown phase(s) {bad}" if bad else "--duration must be > 0")
+    if not 0 <= a.realtime_priority <= 99:
+        p.error("--realtime-priority must be 0 (off) .. 99")
+    rt = a.realtime_priority
     if os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") != "LOCALHOST":
         sys.exit("bench: run it through scripts/bench (localhost-only discovery)")
     stamp = dt.datetime.now()
@@ -516,6 +583,7 @@ def main(argv: list[str]) -> int:
             "date": stamp.isoformat(timespec="seconds"),
             "command": "scripts/bench " + " ".join(argv),
             "duration_s": a.duration,
+            "realtime_priority": rt,
             "host": platform.node(),
             "cpus": os.cpu_count(),
             "loadavg_start": os.getloadavg(),
@@ -527,23 +595,27 @@ def main(argv: list[str]) -> int:
     if "offline" in phases:  # first: no ROS threads in this process yet
         print("  offline ...", flush=True)
         data["offline"] = run_offline()
+    if "wake" in phases:  # before any ROS process of ours runs
+        print("  wake-up price ...", flush=True)
+        data["wake"] = run_wake(out)
     mover = TargetMover() if {"suite", "inprocess"} & set(phases) else None
     try:
         if "floor" in phases:
             print("  floor (2 processes) ...", flush=True)
-            data["floor"] = run_floor(out, a.duration, inprocess=False)
+            data["floor"] = run_floor(out, a.duration, inprocess=False, rt=rt)
         if "suite" in phases:
             print("  suite (sim + apdsmc + logger, 3 processes) ...", flush=True)
-            data["suite"] = run_suite(out, a.duration, mover)
+            data["suite"] = run_suite(out, a.duration, mover, rt)
         if "inprocess" in phases:
             print("  in-process floor ...", flush=True)
-            data["inprocess_floor"] = run_floor(out, a.duration, inprocess=True)
+            data["inprocess_floor"] = run_floor(out, a.duration, inprocess=True, rt=rt)
             print("  in-process suite (one executor) ...", flush=True)
-            data["inprocess"] = run_suite_inprocess(out, a.duration, mover)
+            data["inprocess"] = run_suite_inprocess(out, a.duration, mover, rt)
     finally:
         if mover is not None:
             mover.close()
     data["meta"]["loadavg_end"] = os.getloadavg()
+    add_wake_share(data)
     data["goals"] = evaluate_goals(data)
     print()
     print(table(data))
