@@ -11,7 +11,7 @@ from rclpy.node import Node
 from std_msgs.msg import Float64
 
 from crane_msgs_py.qos import CONTROL_QOS
-from crane_msgs_py.runtime import PolledSubscription, make_executor
+from crane_msgs_py.runtime import DRAIN_IDLE_CALLS, PolledSubscription, drain, make_executor
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(60)]
 
@@ -74,7 +74,12 @@ class Patient(Node):
     def __init__(self):
         super().__init__("patient_listener")
         self.got = []
-        self.create_subscription(Float64, "patient_topic", self.got.append, CONTROL_QOS)
+        self.events_handled = 0  # the drain runs queued events until this stops moving
+        self.create_subscription(Float64, "patient_topic", self.on_msg, CONTROL_QOS)
+
+    def on_msg(self, m):
+        self.events_handled += 1
+        self.got.append(m)
 
     def on_shutdown(self):
         print("GOT", [m.data for m in self.got], flush=True)
@@ -141,3 +146,77 @@ def test_a_background_spin_reports_a_failing_callback_and_goes_on_until_stopped(
         ex.shutdown()
         node.destroy_node()
     assert not spin.alive()
+
+
+class _Queue:
+    """A stand-in executor: spin_once runs the oldest queued callable, if any."""
+
+    def __init__(self, events) -> None:
+        self.events = list(events)
+        self.calls = 0
+
+    def spin_once(self, timeout_sec=None) -> None:
+        self.calls += 1
+        if self.events:
+            self.events.pop(0)()
+
+
+class _Counting:
+    events_handled = 0
+
+
+def test_a_drain_runs_every_queued_event_a_node_counts_then_stops():
+    node = _Counting()
+
+    def event():
+        node.events_handled += 1
+
+    q = _Queue([event] * 50)
+    assert drain(q.spin_once, [node]) == 50 + DRAIN_IDLE_CALLS
+    assert node.events_handled == 50 and not q.events
+
+
+def test_a_drain_goes_on_past_one_uncounted_event_and_stops_after_two():
+    node = _Counting()
+
+    def counted():
+        node.events_handled += 1
+
+    q = _Queue([counted, lambda: None, counted, lambda: None, lambda: None, counted])
+    drain(q.spin_once, [node])
+    assert node.events_handled == 2  # stopped at the two uncounted ones in a row
+    assert len(q.events) == 1  # the last one waits for the next drain
+
+
+def test_a_drain_of_nodes_that_count_nothing_makes_two_calls():
+    q = _Queue([lambda: None] * 5)
+    assert drain(q.spin_once, [object()]) == DRAIN_IDLE_CALLS
+    assert len(q.events) == 5 - DRAIN_IDLE_CALLS
+
+
+def _rss_kb() -> int:
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1])
+    raise AssertionError("no VmRSS")
+
+
+def test_draining_the_events_executor_does_not_grow_memory(ros_context):
+    # The loop drains every 10-20 ms for hours. Its former way,
+    # spin_until_future_complete(never, 0.0), keeps ~31 bytes per call in these wheels
+    # (50 000 calls: ~1.5 MB); spin_once(0.0) keeps nothing.
+    node = Node("drain_probe", context=ros_context)
+    ex = make_executor(context=ros_context)
+    ex.add_node(node)
+    try:
+        for _ in range(2000):  # warm-up: allocator pools, first-call caches
+            drain(ex.spin_once, [node])
+        before = _rss_kb()
+        for _ in range(50_000):
+            drain(ex.spin_once, [node])
+        grown = _rss_kb() - before
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+    assert grown < 500, f"RSS grew by {grown} kB over 50 000 drains"

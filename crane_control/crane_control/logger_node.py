@@ -173,6 +173,9 @@ class CraneLogger(Node):
             raise StartupError(str(e)) from e
         self._fsync_period = float(p.get("fsync_period"))
         self.event_latency_ns = round(min(EVENT_LATENCY_S, float(p.get("flush_period"))) * 1e9)
+        # Callbacks run so far: run_nodes drains the queued events one at a time until
+        # this stops moving (crane_msgs_py.runtime.drain).
+        self.events_handled = 0
         self._last_sync = time.monotonic()
         self._decoder = Float64MultiArrayDecoder()
         self._history = ParamHistory()
@@ -250,6 +253,7 @@ class CraneLogger(Node):
     # -- hot path: no logging, no I/O --
 
     def _on_record(self, buf: bytes) -> None:
+        self.events_handled += 1
         try:
             labels, values = self._decoder.decode(buf)
         except ValueError as e:
@@ -258,6 +262,7 @@ class CraneLogger(Node):
         self.log.add_record(labels, values)
 
     def _on_sample(self, buf: bytes) -> None:
+        self.events_handled += 1
         try:
             stamp = joint_state_stamp(buf)
         except ValueError:
@@ -268,6 +273,7 @@ class CraneLogger(Node):
     # -- timers --
 
     def _on_flush(self) -> None:
+        self.events_handled += 1
         self.log.flush()
         if self._fsync_period > 0.0 and time.monotonic() - self._last_sync >= self._fsync_period:
             self._last_sync = time.monotonic()
@@ -290,6 +296,7 @@ class CraneLogger(Node):
             self._publish_diagnostics()
 
     def _publish_diagnostics(self) -> None:
+        self.events_handled += 1
         log = self.log
         s = log.summary(interrupted=False)
         lost = int(s["lost_records"])  # type: ignore[arg-type]
@@ -373,6 +380,8 @@ class CraneLogger(Node):
             )
 
     def _on_parameter_event(self, msg: ParameterEvent) -> None:
+        self.events_handled += 1
+
         def values(params) -> dict[str, object]:
             return {q.name: _plain(parameter_value_to_python(q.value)) for q in params}
 

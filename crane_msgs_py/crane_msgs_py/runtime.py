@@ -21,6 +21,15 @@ is mostly how often its threads wake. Two rules follow:
   that arrive meanwhile are only queued (no wake-up), and then runs every queued callback
   in one go (the logger; the simulator for everything but its commands, which it takes
   itself at each step from a :class:`PolledSubscription`, with their reception stamps).
+
+How the queued callbacks are run (:func:`drain`): one ``spin_once(timeout_sec=0.0)`` at a
+time, not one ``spin_until_future_complete(never_done_future, 0.0)``, which runs them all
+in one call but leaks: in these wheels each call of the events executor's
+``spin_until_future_complete`` or ``spin_once_until_future_complete`` keeps ~31 bytes
+(measured: +3.1 MB per 100 000 calls, with a new future or the same one; ``spin_once``:
+nothing). At one drain every 10 ms that grew the simulator by ~3 kB/s, about 11 MB an hour
+(the 10-minute soak of 2026-12-12 17:20: simulator +1.6 MB, logger +1.2 MB, growing
+linearly).
 """
 
 from __future__ import annotations
@@ -35,7 +44,6 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
-from rclpy.task import Future
 
 SPIN_TIMEOUT_S = 0.05
 """Longest the executor waits for a callback before the loop looks at the stop flag [s]."""
@@ -80,14 +88,49 @@ def _latency(n: Node) -> int:
     return getattr(n, "event_latency_ns", 0)
 
 
+DRAIN_IDLE_CALLS = 2
+"""A drain ends after this many ``spin_once(0)`` calls in a row that handled no counted
+event (see :func:`drain`)."""
+
+DRAIN_MAX_CALLS = 10_000
+"""At most this many ``spin_once(0)`` calls per drain (~5 s of two 1 kHz topics), so a
+flood cannot hold the loop; what is left runs at the next drain."""
+
+
+def _handled(nodes: Sequence[Node]) -> int:
+    return sum(getattr(n, "events_handled", 0) for n in nodes)
+
+
+def drain(spin_once: Callable[..., None], nodes: Sequence[Node]) -> int:
+    """Run the callbacks queued in the executor (``spin_once`` is its bound method), one
+    ``spin_once(timeout_sec=0.0)`` at a time; returns the number of calls.
+
+    ``spin_once`` runs at most one callback and does not say whether it ran one, so a node
+    that lets its events wait counts the ones it handles in an int attribute
+    ``events_handled`` (the logger: every message and timer callback). The drain stops
+    after :data:`DRAIN_IDLE_CALLS` calls in a row that moved no node's count: for a node
+    without a count, after that many calls (enough for the simulator, whose queued events
+    are services, parameters and a 1 Hz timer). An empty call costs a few µs, no wake-up.
+    """
+    idle = calls = 0
+    count = _handled(nodes)
+    while idle < DRAIN_IDLE_CALLS and calls < DRAIN_MAX_CALLS:
+        spin_once(timeout_sec=0.0)
+        calls += 1
+        now = _handled(nodes)
+        if now == count:
+            idle += 1
+        else:
+            idle, count = 0, now
+    return calls
+
+
 def _spin(ex, nodes: Sequence[Node], stop: threading.Event) -> None:
     """The executor loop: per turn, one callback (or the pacing deadline, or the timeout);
     or, while every node lets its events wait, a sleep, and every queued callback once the
     shortest wait allowed has passed."""
     pacers = _take_pacers(nodes)
     spin_once = ex.spin_once
-    spin_until = ex.spin_until_future_complete
-    never = Future()  # spin_until(never, 0.0): run the queued callbacks, then return
     sleep = time.sleep
     ok = rclpy.ok
     monotonic_ns = time.monotonic_ns
@@ -110,7 +153,7 @@ def _spin(ex, nodes: Sequence[Node], stop: threading.Event) -> None:
         if hold <= 0:
             spin_once(timeout_sec=wait * 1e-9 if wait > 0 else 0.0)
         elif now >= next_drain:
-            spin_until(never, 0.0)
+            drain(spin_once, nodes)
             next_drain = monotonic_ns() + hold
         else:
             if next_drain - now < wait:
@@ -124,7 +167,7 @@ def _spin(ex, nodes: Sequence[Node], stop: threading.Event) -> None:
                 if hold > 0 and ok():
                     # Events that were let wait are still queued: run them, or a record
                     # the logger had already received would be lost at Ctrl-C.
-                    spin_until(never, 0.0)
+                    drain(spin_once, nodes)
                 return
 
 
