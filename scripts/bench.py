@@ -44,6 +44,7 @@ import os
 import platform
 import re
 import statistics
+import subprocess
 import sys
 import time
 from collections.abc import Callable
@@ -52,6 +53,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from experiment import PARAMS, ROOT, Proc, exe
+
+from crane_msgs_py.realtime import check_priority
 
 PHASES = ("wake", "floor", "suite", "inprocess", "offline")
 WARMUP_S = 2.0
@@ -385,9 +388,10 @@ def run_wake(out: Path) -> dict:
     wake = Proc(
         "wake", [sys.executable, str(BENCH_WAKE), "--duration", str(WAKE_S)], out / "wake.log"
     )
-    end = time.monotonic() + WAKE_S + START_TIMEOUT_S
-    while wake.alive() and time.monotonic() < end:
-        time.sleep(0.1)
+    try:
+        wake.p.wait(WAKE_S + START_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        pass  # stopped below; json_line then says what is missing
     stop_all([wake])
     return json_line(wake.log, "WAKE")
 
@@ -570,8 +574,9 @@ def main(argv: list[str]) -> int:
     bad = [s for s in phases if s not in PHASES]
     if bad or a.duration <= 0:
         p.error(f"unknown phase(s) {bad}" if bad else "--duration must be > 0")
-    if not 0 <= a.realtime_priority <= 99:
-        p.error("--realtime-priority must be 0 (off) .. 99")
+    reason = check_priority(a.realtime_priority)
+    if reason:
+        p.error(reason)
     rt = a.realtime_priority
     if os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") != "LOCALHOST":
         sys.exit("bench: run it through scripts/bench (localhost-only discovery)")

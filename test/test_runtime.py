@@ -4,6 +4,7 @@ events wait when every node allows it and still runs them. No timing is judged h
 
 from __future__ import annotations
 
+import os
 import time
 
 import pytest
@@ -12,6 +13,8 @@ from std_msgs.msg import Float64
 
 from crane_msgs_py.qos import CONTROL_QOS
 from crane_msgs_py.runtime import DRAIN_IDLE_CALLS, PolledSubscription, drain, make_executor
+
+from helpers import load_script
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(60)]
 
@@ -148,6 +151,9 @@ def test_a_background_spin_reports_a_failing_callback_and_goes_on_until_stopped(
     assert not spin.alive()
 
 
+rss_kb = load_script("soak").rss_kb
+
+
 class _Queue:
     """A stand-in executor: spin_once runs the oldest queued callable, if any."""
 
@@ -194,14 +200,6 @@ def test_a_drain_of_nodes_that_count_nothing_makes_two_calls():
     assert len(q.events) == 5 - DRAIN_IDLE_CALLS
 
 
-def _rss_kb() -> int:
-    with open("/proc/self/status") as f:
-        for line in f:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1])
-    raise AssertionError("no VmRSS")
-
-
 def test_draining_the_events_executor_does_not_grow_memory(ros_context):
     # The loop drains every 10-20 ms for hours. Its former way,
     # spin_until_future_complete(never, 0.0), keeps ~31 bytes per call in these wheels
@@ -212,10 +210,10 @@ def test_draining_the_events_executor_does_not_grow_memory(ros_context):
     try:
         for _ in range(2000):  # warm-up: allocator pools, first-call caches
             drain(ex.spin_once, [node])
-        before = _rss_kb()
+        before = rss_kb(os.getpid())
         for _ in range(50_000):
             drain(ex.spin_once, [node])
-        grown = _rss_kb() - before
+        grown = rss_kb(os.getpid()) - before
     finally:
         ex.shutdown()
         node.destroy_node()

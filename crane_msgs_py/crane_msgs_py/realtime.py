@@ -28,25 +28,37 @@ def check_priority(value: object) -> str:
     return ""
 
 
-def request_fifo(priority: int) -> tuple[bool, str]:
-    """Put the calling thread under ``SCHED_FIFO`` at ``priority`` (0: leave it alone).
-
-    Returns (granted, a sentence for the log / diagnostics)."""
+def _not_to_request(priority: int) -> str:
+    """Why ``priority`` asks for no change ("" when it does); ValueError if it is invalid."""
     reason = check_priority(priority)
     if reason:
         raise ValueError(reason)
     if priority == 0:
-        return False, "normal scheduling (realtime priority 0: off)"
+        return "normal scheduling (realtime priority 0: off)"
     if not hasattr(os, "sched_setscheduler"):
-        return False, "normal scheduling: this OS has no SCHED_FIFO"
+        return "normal scheduling: this OS has no SCHED_FIFO"
+    return ""
+
+
+def _refused(priority: int) -> str:
+    return (
+        f"normal scheduling: SCHED_FIFO {priority} refused (needs CAP_SYS_NICE: root, "
+        "or an rtprio limit in /etc/security/limits.conf)"
+    )
+
+
+def request_fifo(priority: int) -> tuple[bool, str]:
+    """Put the calling thread under ``SCHED_FIFO`` at ``priority`` (0: leave it alone).
+
+    Returns (granted, a sentence for the log / diagnostics)."""
+    skip = _not_to_request(priority)
+    if skip:
+        return False, skip
     try:
         # pid 0 is the calling thread on Linux: only this thread changes class.
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
     except PermissionError:
-        return False, (
-            f"normal scheduling: SCHED_FIFO {priority} refused (needs CAP_SYS_NICE: root, "
-            "or an rtprio limit in /etc/security/limits.conf)"
-        )
+        return False, _refused(priority)
     except OSError as e:
         return False, f"normal scheduling: SCHED_FIFO {priority} failed: {e}"
     return True, f"SCHED_FIFO priority {priority}"
@@ -59,11 +71,9 @@ def request_fifo_for_process(priority: int) -> tuple[bool, str]:
 
     Returns (granted, a sentence for the log / diagnostics); on a refusal no thread is
     left changed."""
-    reason = check_priority(priority)
-    if reason:
-        raise ValueError(reason)
-    if priority == 0:
-        return False, "normal scheduling (realtime priority 0: off)"
+    skip = _not_to_request(priority)
+    if skip:
+        return False, skip
     try:
         tids = [int(t) for t in os.listdir("/proc/self/task")]
     except OSError as e:
@@ -83,10 +93,7 @@ def request_fifo_for_process(priority: int) -> tuple[bool, str]:
                 os.sched_setscheduler(tid, policy, param)
             except OSError:
                 pass
-        return False, (
-            f"normal scheduling: SCHED_FIFO {priority} refused (needs CAP_SYS_NICE: root, "
-            "or an rtprio limit in /etc/security/limits.conf)"
-        )
+        return False, _refused(priority)
     except OSError as e:
         return False, f"normal scheduling: SCHED_FIFO {priority} failed: {e}"
     return True, f"SCHED_FIFO priority {priority} (all {len(done)} threads)"
