@@ -221,10 +221,66 @@ def _spread(values: list[float]) -> dict[str, float] | None:
     }
 
 
+def rate_drift(
+    samples: list[dict], warmup: float
+) -> tuple[float | None, float | None, float | None]:
+    """Rows per second over the first and the second half of the samples after the
+    warm-up [Hz], and the drift of the second against the first [%].
+
+    Windows of one sample are too noisy on a VM that pauses 150 ms, so the halves are
+    long. A figure that cannot be formed is None, never NaN: fewer than three samples
+    after the warm-up (a run shorter than two sampling periods after it), halves of no
+    length, or no row in the first half (no drift relative to nothing).
+    """
+    after = [s for s in samples if s["t"] >= warmup]
+    if len(after) < 3:
+        return None, None, None
+    mid = after[len(after) // 2]
+
+    def rate(a: dict, b: dict) -> float | None:
+        return (b["rows"] - a["rows"]) / (b["t"] - a["t"]) if b["t"] > a["t"] else None
+
+    first, second = rate(after[0], mid), rate(mid, after[-1])
+    if first is None or second is None or first <= 0.0:
+        return first, second, None
+    return first, second, 100.0 * (second - first) / first
+
+
+def without_nan(value: object) -> object:
+    """``value`` with every non-finite float (in dicts, lists, tuples) replaced by None,
+    so JSON gets ``null`` where a figure is undefined."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: without_nan(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [without_nan(v) for v in value]
+    return value
+
+
+def json_text(fig: dict) -> str:
+    """The figures as JSON: undefined ones are ``null``; a NaN left anywhere raises
+    instead of writing text that JSON parsers refuse."""
+    return json.dumps(without_nan(fig), indent=2, allow_nan=False)
+
+
+def _rounded(v: float | None, ndigits: int) -> float | None:
+    return None if v is None else round(v, ndigits)
+
+
+DEFAULT_SAMPLE_S = 10.0
+"""Sampling period [s] unless given, and unless a short run needs a shorter one."""
+
+
 def parse_args(argv: list[str]) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="scripts/soak", description=__doc__.split("\n\n")[0])
     p.add_argument("--duration", type=float, default=600.0, help="run length [s] (600)")
-    p.add_argument("--sample", type=float, default=10.0, help="sampling period [s] (10)")
+    p.add_argument(
+        "--sample",
+        type=float,
+        help=f"sampling period [s] ({DEFAULT_SAMPLE_S:g}, or duration/10 if that is shorter; "
+        "the rate drift needs at least two periods after the warm-up)",
+    )
     p.add_argument(
         "--warmup", type=float, default=30.0, help="memory baseline after [s] (30, at most 1/3)"
     )
@@ -238,10 +294,21 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     p.add_argument("--out", type=Path, help="run folder (default runs/soak-<date-time>)")
     p.add_argument("--json", type=Path, help="write the figures here too")
     a = p.parse_args(argv)
-    if not (a.duration > 0 and a.sample > 0 and a.warmup >= 0):
-        p.error("--duration and --sample must be > 0, --warmup >= 0")
+    if a.sample is None:
+        a.sample = min(DEFAULT_SAMPLE_S, a.duration / 10)
+    finite = math.isfinite(a.duration) and math.isfinite(a.sample) and math.isfinite(a.warmup)
+    if not (finite and a.duration > 0 and a.sample > 0 and a.warmup >= 0):
+        p.error("--duration and --sample must be finite and > 0, --warmup finite and >= 0")
     if not (a.max_growth_mb > 0 and a.max_drift_pct > 0):
         p.error("--max-growth-mb and --max-drift-pct must be > 0")
+    warmup = min(a.warmup, a.duration / 3)
+    if math.isfinite(a.max_drift_pct) and a.duration - warmup < 2 * a.sample:
+        p.error(
+            f"--duration {a.duration:g} s leaves {a.duration - warmup:g} s after the "
+            f"{warmup:g} s warm-up, less than two --sample periods of {a.sample:g} s: the rate "
+            f"drift cannot be measured; use --sample {(a.duration - warmup) / 2:g} or less, "
+            "or --max-drift-pct inf"
+        )
     return a
 
 
@@ -355,16 +422,7 @@ def main(argv: list[str]) -> int:
     base = next((s for s in samples if s["t"] >= warmup), samples[0])
     last = samples[-1]
     growth = {n: (last[n] - base[n]) / 1024 for n in procs}
-    # Rate drift: rows per second over the first and the second half of the run after
-    # the warm-up (windows of one sample are too noisy on a VM that pauses 150 ms).
-    after = [s for s in samples if s["t"] >= warmup] or samples
-    mid = after[len(after) // 2]
-
-    def rate(a_: dict, b: dict) -> float:
-        return (b["rows"] - a_["rows"]) / (b["t"] - a_["t"]) if b["t"] > a_["t"] else math.nan
-
-    first_rate, last_rate = rate(after[0], mid), rate(mid, after[-1])
-    drift_pct = 100.0 * (last_rate - first_rate) / first_rate if first_rate else math.nan
+    first_rate, last_rate, drift_pct = rate_drift(samples, warmup)
     hist = {n: monitor.history(n) for n in STATUS_NAMES} if monitor is not None else {}
     t_warm = t0 + warmup
     sim_h, ctl_h = hist.get("sim", []), hist.get("controller", [])
@@ -388,9 +446,9 @@ def main(argv: list[str]) -> int:
         "disk_error": summary.get("disk_error"),
         "rss_growth_mb": {n: round(v, 2) for n, v in growth.items()},
         "rss_end_mb": {n: round(last[n] / 1024, 1) for n in procs},
-        "rate_first_half_hz": round(first_rate, 1),
-        "rate_second_half_hz": round(last_rate, 1),
-        "rate_drift_pct": round(drift_pct, 3),
+        "rate_first_half_hz": _rounded(first_rate, 1),
+        "rate_second_half_hz": _rounded(last_rate, 1),
+        "rate_drift_pct": _rounded(drift_pct, 3),
         "sim_rate_hz_after_warmup": _spread(_floats(sim_h, "rate_achieved_hz", t_warm)),
         "controller_rate_hz_after_warmup": _spread(_floats(ctl_h, "control_rate_hz", t_warm)),
         "sim_overruns": _last_int(sim_h, "overruns"),
@@ -399,9 +457,10 @@ def main(argv: list[str]) -> int:
         "exit_status": rcs,
         "monitor_errors": monitor.errors[:5] if monitor is not None else None,
     }
-    print(json.dumps(fig, indent=2))
+    text = json_text(fig)
+    print(text)
     if a.json:
-        a.json.write_text(json.dumps(fig, indent=2) + "\n")
+        a.json.write_text(text + "\n")
     problems = []
     if failure:
         problems.append(failure)
@@ -419,8 +478,14 @@ def main(argv: list[str]) -> int:
         problems.append("the controller's final count of control steps was not seen")
     elif rows_logged != records_published:
         problems.append(f"rows logged {rows_logged} != records published {records_published}")
-    if not abs(drift_pct) <= a.max_drift_pct:  # also catches NaN
-        problems.append(f"rate drifted {drift_pct:.2f} % (bound {a.max_drift_pct:g} %)")
+    if math.isfinite(a.max_drift_pct):
+        if drift_pct is None:
+            problems.append(
+                f"the rate drift could not be measured (first half {first_rate} Hz, "
+                f"second half {last_rate} Hz)"
+            )
+        elif not abs(drift_pct) <= a.max_drift_pct:
+            problems.append(f"rate drifted {drift_pct:.2f} % (bound {a.max_drift_pct:g} %)")
     if set(rcs) != set(STATUS_NAMES) or any(rc != 0 for rc in rcs.values()):
         problems.append(f"exit status {rcs}")
     for pr in problems:
