@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import csv
 import datetime as _dt
+import difflib
 import math
 import sys
 import time
@@ -50,6 +51,49 @@ CASES: dict[str, tuple[str | None, str]] = {
 """Case name -> (parameter file overlaid on testbed.yaml, or None; title)."""
 
 LAW_ORDER = ("apdsmc", "lqr", "ecc", "smc", "pd")
+
+MAX_DT_S = 0.01
+"""Largest accepted sample period [s]. The laws are continuous-time designs that the
+testbed runs at 1 kHz with the force held between samples; up to 10 ms the metrics stay
+close to the 1 kHz ones, beyond that the sampled loop is another system (measured in
+docs/laws.md)."""
+
+MAX_DURATION_S = 3600.0
+"""Longest accepted run [s] (a pure run takes about a second per 20 s and law)."""
+
+
+def parse_selection(text: str, valid, what: str) -> tuple[list[str], str]:
+    """(the names in a comma-separated ``--laws`` / ``--cases`` value, in order and once
+    each, or [] with the reason it is refused). Blanks around names are ignored."""
+    names = list(dict.fromkeys(n.strip() for n in text.split(",") if n.strip()))
+    if not names:
+        return [], f"--{what} {text!r} selects nothing; choose from {', '.join(valid)}"
+    for n in names:
+        if n not in valid:
+            close = [v for v in valid if v.startswith(n)] or difflib.get_close_matches(
+                n, list(valid), n=1
+            )
+            hint = f" (did you mean {close[0]}?)" if close else ""
+            return [], f"--{what}: unknown name {n!r}{hint}; choose from {', '.join(valid)}"
+    return names, ""
+
+
+def default_out(root: Path, now: _dt.datetime | None = None) -> Path:
+    """A new, empty ``runs/compare-<date-time.microseconds>`` folder, created here.
+
+    Made with ``mkdir(exist_ok=False)``, so two compares started at the same moment never
+    share it: the second finds it taken and adds ``-2``, ``-3``, ...
+    """
+    stamp = f"compare-{(now or _dt.datetime.now()):%Y%m%d-%H%M%S-%f}"
+    root.mkdir(parents=True, exist_ok=True)
+    k = 1
+    while True:
+        out = root / (stamp if k == 1 else f"{stamp}-{k}")
+        try:
+            out.mkdir()
+            return out
+        except FileExistsError:
+            k += 1
 
 
 def _ros_parameters(path: Path, node: str) -> dict:
@@ -214,8 +258,6 @@ def run_all_ros(laws, cases, duration: float, dt: float, out: Path):
 
     import pandas as pd
 
-    if abs(dt - 1e-3) > 1e-12:
-        raise SystemExit("scripts/compare --ros: the simulator node runs at 1 kHz; use --dt 0.001")
     trajs: dict[str, dict] = {}
     rows = []
     for case in cases:
@@ -272,28 +314,64 @@ def ros_differences(pure_trajs, pure_rows, ros_trajs, ros_rows) -> dict[str, flo
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="scripts/compare", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, help="output folder (default runs/compare-<date-time>)")
-    ap.add_argument("--duration", type=float, default=20.0, help="run length [s] (20)")
-    ap.add_argument("--dt", type=float, default=1e-3, help="sample period [s] (0.001)")
+    ap.add_argument(
+        "--duration",
+        type=float,
+        default=20.0,
+        help=f"run length [s] (20; at most {MAX_DURATION_S:g})",
+    )
+    ap.add_argument(
+        "--dt",
+        type=float,
+        default=1e-3,
+        help=f"sample period [s] (0.001; at most {MAX_DT_S:g}: the laws are continuous-time "
+        "designs run at 1 kHz on the testbed, and a coarser sampled loop is another system; "
+        "--ros needs 0.001, the simulator node's period)",
+    )
     ap.add_argument("--laws", default=",".join(LAW_ORDER), help="comma-separated laws")
     ap.add_argument("--cases", default=",".join(CASES), help="comma-separated cases")
     ap.add_argument("--no-plots", action="store_true", help="skip the figures")
     ap.add_argument("--ros", action="store_true", help="through the ROS nodes in lock-step (slow)")
     args = ap.parse_args(argv)
-    laws = [s for s in args.laws.split(",") if s]
-    cases = [s for s in args.cases.split(",") if s]
-    bad = [s for s in laws if s not in LAWS] + [s for s in cases if s not in CASES]
-    if bad:
-        ap.error(f"unknown law or case {bad}; laws: {sorted(LAWS)}, cases: {list(CASES)}")
-    if not (args.duration > 0 and args.dt > 0 and math.isfinite(args.duration)):
-        ap.error("--duration and --dt must be > 0")
-    out = args.out or ROOT / "runs" / f"compare-{_dt.datetime.now():%Y%m%d-%H%M%S}"
-    if out.exists() and any(out.iterdir()):
-        print(
-            f"scripts/compare: {out} exists and is not empty; choose another --out",
-            file=sys.stderr,
+    law_order = [n for n in LAW_ORDER if n in LAWS] + [n for n in LAWS if n not in LAW_ORDER]
+    laws, why = parse_selection(args.laws, law_order, "laws")
+    if why:
+        ap.error(why)
+    cases, why = parse_selection(args.cases, list(CASES), "cases")
+    if why:
+        ap.error(why)
+    if not (0.0 < args.duration <= MAX_DURATION_S):
+        ap.error(f"--duration must be in (0, {MAX_DURATION_S:g}] s, got {args.duration:g}")
+    if not (0.0 < args.dt <= MAX_DT_S):
+        ap.error(
+            f"--dt must be in (0, {MAX_DT_S:g}] s, got {args.dt:g}: the laws are run as "
+            "the 1 kHz testbed runs them; a coarser loop is another system"
         )
-        return 2
-    out.mkdir(parents=True, exist_ok=True)
+    if args.dt > args.duration:
+        ap.error(f"--dt {args.dt:g} s is longer than --duration {args.duration:g} s")
+    if args.ros and abs(args.dt - 1e-3) > 1e-12:
+        ap.error(f"--ros: the simulator node runs at 1 kHz; use --dt 0.001, got {args.dt:g}")
+    if args.out is None:
+        try:
+            out = default_out(ROOT / "runs")
+        except OSError as e:
+            print(
+                f"scripts/compare: cannot create a folder in {ROOT / 'runs'}: {e}", file=sys.stderr
+            )
+            return 2
+    else:
+        out = args.out
+        if out.exists() and (not out.is_dir() or any(out.iterdir())):
+            print(
+                f"scripts/compare: {out} exists and is not an empty folder; choose another --out",
+                file=sys.stderr,
+            )
+            return 2
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            print(f"scripts/compare: cannot create {out}: {e.strerror or e}", file=sys.stderr)
+            return 2
 
     t0 = time.perf_counter()
     trajs, rows = run_all(laws, cases, args.duration, args.dt)

@@ -81,6 +81,52 @@ def test_compare_writes_csv_markdown_and_one_figure_per_case(tmp_path):
     assert again.returncode == 2 and "exists" in again.stderr
 
 
+@pytest.mark.parametrize(
+    "args, says",
+    [
+        (["--cases", ""], "--cases '' selects nothing"),
+        (["--laws", ","], "--laws ',' selects nothing"),
+        (["--laws", " , "], "selects nothing"),
+        (["--laws", "apdsmc,lqrr"], "unknown name 'lqrr' (did you mean lqr?)"),
+        (["--cases", "heavy"], "unknown name 'heavy' (did you mean heavy_payload?)"),
+        (["--dt", "30"], "--dt must be in (0, 0.01] s, got 30"),
+        (["--dt", "0.011"], "--dt must be in (0, 0.01] s"),
+        (["--dt", "0"], "--dt must be in (0, 0.01] s"),
+        (["--dt", "nan"], "--dt must be in (0, 0.01] s"),
+        (["--duration", "inf"], "--duration must be in (0, 3600] s"),
+        (["--duration", "0.001", "--dt", "0.002"], "longer than --duration"),
+        (["--ros", "--dt", "0.002"], "use --dt 0.001"),
+    ],
+)
+def test_nonsense_options_are_refused_before_anything_runs(compare, tmp_path, capsys, args, says):
+    out = tmp_path / "cmp"
+    with pytest.raises(SystemExit) as e:
+        compare.main(["--out", str(out), "--no-plots", *args])
+    assert e.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("scripts/compare: error: ") and says in err[-1], err
+    assert not out.exists()  # nothing was created
+
+
+def test_a_selection_keeps_its_order_once_each_and_ignores_blanks(compare):
+    assert compare.parse_selection(" lqr, apdsmc,lqr,", ["apdsmc", "lqr"], "laws") == (
+        ["lqr", "apdsmc"],
+        "",
+    )
+
+
+def test_default_folders_of_compares_started_at_the_same_moment_never_collide(compare, tmp_path):
+    import datetime as dt
+
+    now = dt.datetime(2026, 5, 1, 10, 0, 0, 123456)
+    first = compare.default_out(tmp_path, now)
+    second = compare.default_out(tmp_path, now)
+    third = compare.default_out(tmp_path, now)
+    assert first.name == "compare-20260501-100000-123456"
+    assert (second.name, third.name) == (f"{first.name}-2", f"{first.name}-3")
+    assert all(p.is_dir() and not any(p.iterdir()) for p in (first, second, third))
+
+
 @pytest.mark.ros
 @pytest.mark.slow
 def test_compare_through_the_ros_nodes_gives_the_same_numbers_as_the_pure_model(tmp_path):
