@@ -222,7 +222,9 @@ def test_rows_round_trip_through_pandas_exactly_including_non_finite_values():
         ([0, 1, 5, 6], 1, 3, 0),
         ([0, 2, 4], 2, 2, 0),
         ([0, 1, 1, 2], 0, 0, 1),  # duplicate
-        ([0, 1, 2, 0, 1], 0, 0, 1),  # restarted controller
+        ([0, 1, 2, 0, 1], 0, 0, 1),  # restarted controller, its first record received
+        ([0, 1, 2, 3, 1, 2], 1, 1, 1),  # restarted: its record 0 never arrived
+        ([0, 1, 2, 6, 2, 3], 2, 5, 1),  # a gap, then a restart that lost two
     ],
 )
 def test_seq_jumps_are_counted_as_gaps_and_lost_records(seqs, gaps, lost, resets):
@@ -231,6 +233,24 @@ def test_seq_jumps_are_counted_as_gaps_and_lost_records(seqs, gaps, lost, resets
         t.see(s, k * 1e-3)
     assert (t.gaps, t.lost, t.resets) == (gaps, lost, resets)
     assert len(t.listed) == gaps
+
+
+def test_records_a_restarted_controller_numbered_before_the_first_received_are_lost():
+    # kill -9 of the controller at seq 328259, a new one whose first 1117 records
+    # (seq 0..1116) never reached the logger
+    t = SeqTracker()
+    for s in range(328250, 328260):
+        t.see(s, 0.0)
+    t.see(1117, 330.5)
+    t.see(1118, 330.501)
+    assert (t.lost, t.gaps, t.resets, t.last) == (1117, 1, 1, 1118)
+    assert t.listed == [
+        {"time_s": 330.5, "after_seq": 328259, "next_seq": 1117, "lost": 1117, "reset": True}
+    ]
+    assert t.new_notes == [
+        "seq went back from 328259 to 1117 (controller restart?): lost the 1117 record(s) "
+        "it numbered before (at time_s ~330.500)"
+    ]
 
 
 def _feed(m: SampleMatcher, events: str) -> SampleMatcher:

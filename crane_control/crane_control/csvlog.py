@@ -234,8 +234,17 @@ def format_rows(layout: Layout, rows: Iterable[tuple]) -> str:
 class SeqTracker:
     """Counts lost records from the controller's ``seq`` (0, 1, 2, ... per record).
 
-    A jump forward by k > 1 is one gap of k - 1 lost records; a jump backward or a repeat
-    (a restarted controller, a duplicate) is counted as a reset, not as a loss.
+    - A jump forward by k > 1 is one gap of k - 1 lost records.
+    - A jump backward to n is a reset (a restarted controller): the new controller numbers
+      its records from 0, so the n records before this one were published and never
+      received. They are one gap of n lost records (none if n = 0), listed with
+      ``reset: True``.
+    - A repeat of the last ``seq`` is a reset too (a duplicate), not a loss.
+
+    The first ``seq`` seen is not judged: a logger that starts after the controller has
+    lost nothing while it ran (``first`` tells). A restarted controller whose first
+    record reaching the logger is numbered above the old one's last looks like a forward
+    gap, so the count is then a lower bound.
     """
 
     MAX_LISTED = 200
@@ -272,8 +281,32 @@ class SeqTracker:
                 )
         else:
             self.resets += 1
+            if seq == last:
+                if len(self.new_notes) < 5:
+                    self.new_notes.append(f"seq {seq} came twice (a duplicate record?)")
+                return
+            if seq > 0:
+                self.gaps += 1
+                self.lost += seq
+                if len(self.listed) < self.MAX_LISTED:
+                    self.listed.append(
+                        {
+                            "time_s": time_s,
+                            "after_seq": last,
+                            "next_seq": seq,
+                            "lost": seq,
+                            "reset": True,
+                        }
+                    )
             if len(self.new_notes) < 5:
-                self.new_notes.append(f"seq went back from {last} to {seq} (controller restart?)")
+                self.new_notes.append(
+                    f"seq went back from {last} to {seq} (controller restart?)"
+                    + (
+                        f": lost the {seq} record(s) it numbered before (at time_s ~{time_s:.3f})"
+                        if seq
+                        else ""
+                    )
+                )
 
 
 class SampleMatcher:
