@@ -269,8 +269,12 @@ def _feed(m: SampleMatcher, events: str) -> SampleMatcher:
         ("s1 r1 s2 s3 r3", dict(with_record=2, without_record=1)),  # s2 skipped
         ("s1 s2 s3 r3 s4 r4", dict(with_record=2, before_first_record=2)),
         ("s1 r1 s2 s3", dict(with_record=1, after_last_record=2)),
-        ("r1 s2 r2", dict(with_record=1, records_without=1)),
+        ("r1 s2 r2", dict(with_record=1, records_without=1, records_before_first=1)),
         ("s1 r1 s3 r3 s2", dict(with_record=2, without_record=1)),  # s2 arrives too late
+        # the logger's joint_states matched late: r1, r2 never get a sample
+        ("r1 r2 r3 s3 r4 s4", dict(with_record=2, records_without=2, records_before_first=2)),
+        ("r1 r2", dict(records_without=2, records_before_first=2)),  # no sample at all
+        ("s1 r1 r2 r3 s3", dict(with_record=2, records_without=1)),  # s2 lost mid-run
     ],
 )
 def test_plant_samples_are_paired_with_the_records_answering_them(events, expect):
@@ -282,9 +286,59 @@ def test_plant_samples_are_paired_with_the_records_answering_them(events, expect
         "before_first_record": c["plant_samples_before_first_record"],
         "after_last_record": c["plant_samples_after_last_record"],
         "records_without": c["records_without_plant_sample"],
+        "records_before_first": c["records_before_first_plant_sample"],
     }
     assert got == {k: expect.get(k, 0) for k in got}
     assert c["plant_samples"] == events.count("s")
+
+
+def _records_and_samples(n: int, record_delay: int, sample_delay: int) -> list[tuple]:
+    """Events of n 1 kHz steps, each record / sample delivered ``*_delay`` steps late."""
+    ev = [(k + record_delay, 1, "r", k * 1e-3) for k in range(n)]
+    ev += [(k + sample_delay, 0, "s", k * 1e-3) for k in range(n)]
+    return sorted(ev)
+
+
+@pytest.mark.parametrize("record_delay, sample_delay", [(3500, 0), (0, 3500), (0, 0)])
+def test_a_stream_held_back_for_seconds_still_pairs_every_sample(record_delay, sample_delay):
+    # A reliable reader that missed one message gets it, and everything after it, only
+    # when the writer re-sends: Fast DDS waits for its heartbeat, 3 s by default.
+    m = SampleMatcher()
+    for _, _, kind, t in _records_and_samples(8000, record_delay, sample_delay):
+        (m.add_sample if kind == "s" else m.add_record)(t)
+    m.finish()
+    c = m.counts()
+    assert c["plant_samples_with_record"] == 8000, c
+    assert c["records_without_plant_sample"] == 0 and c["plant_samples_without_record"] == 0
+    assert m.plant_log_note() == ""
+
+
+def test_records_before_the_first_plant_sample_make_the_plant_log_incomplete_and_say_why():
+    # scripts/experiment --duration 5: the logger's joint_states subscription matched the
+    # simulator 2.388 s after the controller's did
+    m = SampleMatcher()
+    late = 2388
+    for k in range(5000):
+        t = k * 1e-3
+        if k >= late:
+            m.add_sample(t)
+        m.add_record(t)
+        if k == late:
+            assert m.records_without_sample == late  # settled as soon as it is certain
+            assert len(m.early) == 0
+    m.finish()
+    c = m.counts()
+    assert c["records_without_plant_sample"] == c["records_before_first_plant_sample"] == late
+    assert c["plant_samples_with_record"] == 5000 - late
+    assert m.new_notes == [
+        "the first plant sample came after 2388 control record(s) (2.388 s of stamps): they "
+        "have no plant sample (the logger's joint_states subscription matched the plant late)"
+    ]
+    assert m.plant_log_note() == (
+        "plant log incomplete: 2388 of 5000 control records have no plant sample: 2388 "
+        "before the logger's first plant sample (its joint_states subscription matched the "
+        "plant after the controller's)"
+    )
 
 
 def test_a_stopped_controller_leaves_bounded_memory_and_counts_every_sample():
@@ -308,6 +362,12 @@ def test_a_stopped_controller_leaves_bounded_memory_and_counts_every_sample():
     m.finish()
     assert m.counts()["plant_samples_without_record"] == 9999
     assert m.counts()["plant_samples_with_record"] == 2
+    # the default horizon keeps 10 s of 1 kHz samples at most
+    m = SampleMatcher()
+    m.add_record(0.0)
+    for k in range(20001):
+        m.add_sample(k * 1e-3)
+    assert len(m.pending) <= 10001
 
 
 # --- the run folder ------------------------------------------------------------------
@@ -338,6 +398,24 @@ def test_one_row_per_record_time_strictly_increasing_and_a_summary(tmp_path):
     assert s["interrupted"] is True and s["lost_records"] == 0 and s["disk_error"] is None
     assert s["plant_samples_with_record"] == 250
     assert s["plant_samples_without_record"] == 0
+    # the last 50 records came without their samples
+    assert s["records_without_plant_sample"] == 50 and s["plant_log_complete"] is False
+    assert s["plant_log_note"].startswith("plant log incomplete: 50 of 300 control records")
+
+
+def test_the_run_log_warns_once_when_records_came_before_the_first_plant_sample(tmp_path):
+    log = _log(tmp_path)
+    for i in range(300):
+        if i >= 120:
+            log.add_sample(T0 + i * 1e-3)
+        log.add_record(APDSMC, record(i))
+    notes = log.take_notes()
+    assert [lvl for lvl, m in notes if "first plant sample came after 120" in m] == ["warn"]
+    assert log.take_notes() == []
+    s = log.close(interrupted=True)
+    assert s["records_before_first_plant_sample"] == s["records_without_plant_sample"] == 120
+    assert s["plant_log_complete"] is False and "120 before" in s["plant_log_note"]
+    assert s["rows_written"] == 300  # the rows are all there: only the cross-check is short
 
 
 def test_non_monotonic_stamps_lost_records_and_bad_records_are_counted_not_written(tmp_path):

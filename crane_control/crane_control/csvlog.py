@@ -309,12 +309,22 @@ class SeqTracker:
                 )
 
 
+MATCH_HORIZON_S = 10.0
+"""How long a plant sample waits for its record [s of stamp time] before it is settled as
+unanswered. Longer than a reliable-QoS retransmission can hold the record stream back
+(Fast DDS re-sends after a heartbeat, 3 s by default), so a delayed record still finds
+its sample; 10 s of 1 kHz stamps are 80 kB."""
+
+
 class SampleMatcher:
     """Pairs plant samples (joint_states stamps) with the control records answering them.
 
     A record answers the sample whose stamp equals its ``stamp_s`` (the same float, see
-    :func:`joint_state_stamp`). Both streams arrive in stamp order, but the two topics may
-    interleave either way, so a record that arrives before its sample waits in ``early``.
+    :func:`joint_state_stamp`). Each stream arrives in stamp order, but the two topics may
+    interleave either way and one may be held back (a retransmission), so an unanswered
+    sample waits in ``pending`` and a record that arrives before its sample in ``early``.
+    Since samples come in order, a record older than the newest sample has lost its
+    sample for good and is settled at once.
 
     Counted (see ``docs/logger.md``):
 
@@ -323,35 +333,59 @@ class SampleMatcher:
       also counted as lost records by :class:`SeqTracker`);
     - ``before_first``: samples before the first record (logger or controller starting);
     - ``after_last``: samples after the last record when the log closes;
-    - ``records_without_sample``: records whose sample the logger never saw.
+    - ``records_without_sample``: records whose sample the logger never saw, of which
+      ``records_before_first_sample`` came before the logger's first sample (its
+      joint_states subscription matched the plant later than the controller's did).
 
     Memory stays bounded: samples older than ``horizon_s`` [s] behind the newest sample
-    are settled even when no record came (a stopped controller).
+    are settled even when no record came (a stopped controller), and at most
+    ``max_early`` records wait for their sample.
     """
 
-    def __init__(self, horizon_s: float = 2.0, max_early: int = 10000) -> None:
+    def __init__(self, horizon_s: float = MATCH_HORIZON_S, max_early: int = 10000) -> None:
         self.horizon_s = horizon_s
         self.max_early = max_early
         self.pending: deque[float] = deque()
-        self.early: dict[float, None] = {}
+        self.early: deque[float] = deque()
         self.samples = 0
+        self.records = 0
         self.matched = 0
         self.without_record = 0
         self.before_first = 0
         self.records_without_sample = 0
+        self.records_before_first_sample = 0
         self.after_last = 0
+        self.first_sample: float | None = None
         self.first_record: float | None = None
         self.last_record = -math.inf
+        self.new_notes: list[str] = []
         self._expired_after_last = 0
         self._finished = False
+
+    def _no_sample(self, record_stamp: float) -> None:
+        self.records_without_sample += 1
+        if self.first_sample is None or record_stamp < self.first_sample:
+            self.records_before_first_sample += 1
 
     def add_sample(self, stamp: float) -> None:
         self.samples += 1
         early = self.early
-        if early and stamp in early:
-            del early[stamp]
-            self.matched += 1
-            return
+        if self.first_sample is None:
+            self.first_sample = stamp
+            n = sum(1 for r in early if r < stamp)
+            if n:
+                self.new_notes.append(
+                    f"the first plant sample came after {n} control record(s) "
+                    f"({stamp - early[0]:.3f} s of stamps): they have no plant sample "
+                    "(the logger's joint_states subscription matched the plant late)"
+                )
+        if early:
+            while early and early[0] < stamp:
+                self._no_sample(early.popleft())
+            if early and early[0] == stamp:
+                early.popleft()
+                self.matched += 1
+                return
         if stamp < self.last_record:
             self.without_record += 1  # its record would have come before the later one
             return
@@ -366,6 +400,7 @@ class SampleMatcher:
                     self._expired_after_last += 1
 
     def add_record(self, stamp: float) -> None:
+        self.records += 1
         p = self.pending
         if self.first_record is None:
             self.first_record = stamp
@@ -388,10 +423,9 @@ class SampleMatcher:
             p.popleft()
             self.matched += 1
             return
-        self.early[stamp] = None
+        self.early.append(stamp)
         if len(self.early) > self.max_early:
-            del self.early[next(iter(self.early))]
-            self.records_without_sample += 1
+            self._no_sample(self.early.popleft())
 
     def finish(self) -> None:
         """Settle what is left when the log closes (idempotent)."""
@@ -409,7 +443,8 @@ class SampleMatcher:
             self.after_last += self._expired_after_last
         self.pending.clear()
         self._expired_after_last = 0
-        self.records_without_sample += len(self.early)
+        for r in self.early:
+            self._no_sample(r)
         self.early.clear()
 
     def counts(self) -> dict[str, int]:
@@ -420,7 +455,30 @@ class SampleMatcher:
             "plant_samples_before_first_record": self.before_first,
             "plant_samples_after_last_record": self.after_last,
             "records_without_plant_sample": self.records_without_sample,
+            "records_before_first_plant_sample": self.records_before_first_sample,
         }
+
+    def plant_log_note(self) -> str:
+        """ "" when every record so far has its plant sample, else one line saying how
+        many have none and why that is likely."""
+        n = self.records_without_sample
+        if not n:
+            return ""
+        at_start = self.records_before_first_sample
+        why = []
+        if at_start:
+            why.append(
+                f"{at_start} before the logger's first plant sample (its joint_states "
+                "subscription matched the plant after the controller's)"
+            )
+        if n - at_start:
+            why.append(
+                f"{n - at_start} later (samples lost, or held back more than {self.horizon_s:g} s)"
+            )
+        return (
+            f"plant log incomplete: {n} of {self.records} control records have no plant "
+            f"sample: {'; '.join(why)}"
+        )
 
 
 # --- files -------------------------------------------------------------------------------
@@ -884,12 +942,14 @@ class RunLog:
 
     def take_notes(self) -> list[tuple[str, str]]:
         """``[(level, message), ...]`` to report since the last call: the disk error (once),
-        lost records, a malformed record (first one), a new part file."""
+        lost records, a malformed record (first one), a new part file, records that came
+        before the first plant sample."""
         notes = self._notes
         self._notes = []
-        if self.seq.new_notes:
-            notes += [("warn", m) for m in self.seq.new_notes]
-            self.seq.new_notes = []
+        for source in (self.seq, self.matcher):
+            if source.new_notes:
+                notes += [("warn", m) for m in source.new_notes]
+                source.new_notes = []
         return notes
 
     # -- parameters --
@@ -984,6 +1044,8 @@ class RunLog:
             "malformed_reason": self.malformed_reason,
             "records_after_duration": self.records_after_duration,
             **self.matcher.counts(),
+            "plant_log_complete": self.matcher.records_without_sample == 0,
+            "plant_log_note": self.matcher.plant_log_note(),
             "bad_plant_samples": self.bad_samples,
             "parameter_changes": self.parameter_events,
             "disk_error": self.disk_error,

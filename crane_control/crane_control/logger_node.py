@@ -245,8 +245,11 @@ class CraneLogger(Node):
         self.get_logger().info(
             f"closed {self.log.folder}: {s['rows_written']} rows, {s['lost_records']} lost "
             f"records, {s['plant_samples_without_record']} plant samples without a record, "
+            f"{s['records_without_plant_sample']} records without a plant sample, "
             f"interrupted={s['interrupted']}"
         )
+        if not s["plant_log_complete"]:
+            self.get_logger().warning(str(s["plant_log_note"]))
         if "summary_error" in s:
             print(f"error: {s['summary_error']}", file=sys.stderr)
 
@@ -316,6 +319,7 @@ class CraneLogger(Node):
             "non_monotonic_dropped",
             "malformed_records",
             "plant_samples_without_record",
+            "records_without_plant_sample",
             "rows_not_written",
             "output_dir",
         )
