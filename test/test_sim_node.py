@@ -338,3 +338,26 @@ def test_lockstep_trajectory_equals_the_offline_model(start_node, probe):
     assert p.clocks and p.clocks[-1] == p.states[-1][0]
     stamp_set = {s for s, _ in p.states}
     assert all(c in stamp_set for c in p.clocks)
+
+
+@pytest.mark.parametrize("gate", [0, 1])
+def test_realtime_with_start_min_subscribers_waits_for_its_reader_before_the_first_sample(
+    start_node, probe, gate
+):
+    # A moving start: every sample differs, so the initial state arrives only if the
+    # reader was matched before the first sample went out.
+    sim = start_node(
+        "crane_sim", "sim", "-p", "initial_x_dot:=0.1", "-p", f"start_min_subscribers:={gate}"
+    )
+    deadline = time.monotonic() + START_TIMEOUT
+    while "realtime at" not in sim.output() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert "realtime at" in sim.output(), sim.output()
+    time.sleep(1.0)  # the simulator is up; without the gate it is already stepping
+    p = probe()
+    p.wait_for_states()
+    first = state_of(p.states[0][1])
+    if gate:
+        assert first == PlantState(0.0, 0.1, 0.0, 0.0)
+    else:
+        assert first != PlantState(0.0, 0.1, 0.0, 0.0), "the reader came late: samples missed"

@@ -177,6 +177,10 @@ DEFAULT_TICKS_PER_STEP = 2
 """Realtime: default of ``ticks_per_step`` (the tick timer, used only when no
 :func:`crane_msgs_py.runtime.run_nodes` loop paces the node)."""
 
+START_POLL_NS = 10_000_000
+"""Realtime with ``start_min_subscribers``: how often the subscribers are counted before
+the first sample [ns]."""
+
 LOCKSTEP_POLL_S = 0.01
 """How often lock-step mode checks for matched peers before its first state [s]."""
 
@@ -384,6 +388,18 @@ class CraneSimNode(Node):
             ),
         )
         declare(
+            "start_min_subscribers",
+            0,
+            int_descriptor(
+                "realtime: joint_states subscribers to wait for before the first sample "
+                "(0 = start at once)",
+                "subscribers",
+                0,
+                100,
+                True,
+            ),
+        )
+        declare(
             "lockstep_min_subscribers",
             1,
             int_descriptor(
@@ -471,6 +487,13 @@ class CraneSimNode(Node):
     def _pace(self, now: int) -> int:
         clock = self._samples
         if not clock.started:
+            # A sample sent before a reader has matched never reaches it: the logger whose
+            # subscription matched late would miss the run's first records' plant samples.
+            wanted = int(self._values["start_min_subscribers"])
+            if wanted and not self._match_gate.update(
+                self._js_pub.get_subscription_count() >= wanted, now * 1e-9
+            ):
+                return now + START_POLL_NS
             clock.start(now, self._system.now().nanoseconds)
         return self._pacer(now)
 
