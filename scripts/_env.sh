@@ -4,7 +4,8 @@ CRANE_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 export CRANE_ROOT
 # Hard rule: DDS discovery never leaves this machine.
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( ($$ % 100) + 110 ))}"
+# ROS_DOMAIN_ID: the Python scripts that start nodes lock a free one when it is not set
+# (crane_msgs_py.domain), the test session too (test/conftest.py).
 export PYTHONUNBUFFERED=1
 export MPLBACKEND=Agg
 

@@ -54,6 +54,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from experiment import PARAMS, ROOT, Proc, exe
 
+from crane_msgs_py.domain import hold_domain_or_exit
 from crane_msgs_py.realtime import check_priority
 
 PHASES = ("wake", "floor", "suite", "inprocess", "offline")
@@ -580,6 +581,7 @@ def main(argv: list[str]) -> int:
     rt = a.realtime_priority
     if os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") != "LOCALHOST":
         sys.exit("bench: run it through scripts/bench (localhost-only discovery)")
+    hold_domain_or_exit("scripts/bench")
     stamp = dt.datetime.now()
     out = a.out or ROOT / "runs" / f"bench-{stamp:%Y%m%d-%H%M%S}"
     out.mkdir(parents=True, exist_ok=False)

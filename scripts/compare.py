@@ -299,6 +299,9 @@ def main(argv: list[str] | None = None) -> int:
     trajs, rows = run_all(laws, cases, args.duration, args.dt)
     diff = None
     if args.ros:
+        from crane_msgs_py.domain import hold_domain_or_exit
+
+        hold_domain_or_exit("scripts/compare")
         pure_trajs, pure_rows = trajs, rows
         trajs, rows = run_all_ros(laws, cases, args.duration, args.dt, out)
         diff = ros_differences(pure_trajs, pure_rows, trajs, rows)

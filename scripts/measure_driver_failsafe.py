@@ -36,6 +36,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from crane_msgs_py.domain import hold_domain_or_exit
+
 ROOT = Path(__file__).resolve().parents[1]
 INSTALL = ROOT / "install"
 GOAL_MS = 25.0
@@ -451,6 +453,7 @@ def main(argv: list[str]) -> int:
         return run_publisher(a.as_publisher)
     if a.as_probe is not None:
         return run_probe(a.as_probe[0], int(a.as_probe[1]), int(a.as_probe[2]))
+    hold_domain_or_exit("scripts/measure_driver_failsafe")
     kind = a.controller
     if kind == "apdsmc" and not controller_available():
         sys.exit("error: apdsmc is not installed (crane_control.controller_node missing)")

@@ -27,6 +27,8 @@ SIM = ROOT / "install" / "crane_sim" / "lib" / "crane_sim" / "sim"
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench import cpu_seconds  # noqa: E402 - scripts/ is not a package
 
+from crane_msgs_py.domain import hold_domain_or_exit  # noqa: E402
+
 
 def _percentile(sorted_values: list[float], q: float) -> float:
     return sorted_values[min(len(sorted_values) - 1, int(q * len(sorted_values)))]
@@ -155,6 +157,7 @@ def main() -> int:
     a = ap.parse_args()
     if not SIM.exists():
         sys.exit(f"measure_sim_rate: {SIM} is not installed (scripts/setup builds it)")
+    hold_domain_or_exit("scripts/measure_sim_rate")
     rates = []
     for i in range(a.runs):
         if a.runs > 1:

@@ -45,6 +45,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from experiment import PARAMS, ROOT, Proc, exe, graph_ready
 
+from crane_msgs_py.domain import hold_domain_or_exit
+
 GRAPH_TIMEOUT_S = 60.0
 """Longest wait for the logger and the controller to appear on the graph [s]."""
 
@@ -247,6 +249,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
 
 def main(argv: list[str]) -> int:
     a = parse_args(argv)
+    hold_domain_or_exit("scripts/soak")
     warmup = min(a.warmup, a.duration / 3)
     run = a.out or ROOT / "runs" / time.strftime("soak-%Y%m%d-%H%M%S")
     if run.exists():

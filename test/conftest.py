@@ -7,33 +7,28 @@ for every child process (they inherit os.environ).
 
 from __future__ import annotations
 
-import fcntl
 import os
-import random
-import time
+import sys
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
 
+from crane_msgs_py.domain import HELD_ENV, TEST_DOMAINS, DomainError, claim_free_domain
+
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 if "CRANE_TEST_DOMAIN_ID" in os.environ:
     os.environ["ROS_DOMAIN_ID"] = os.environ["CRANE_TEST_DOMAIN_ID"]
+    os.environ.pop(HELD_ENV, None)
 else:
-    # A domain no other test session on this machine holds (a lock file per domain, held
-    # for the whole session). 1..100 keeps clear of 0 and of what scripts/_env.sh picks
-    # (110..209), so a test run never joins an experiment.
-    _candidates = list(range(1, 101))
-    random.Random(os.getpid() ^ time.time_ns()).shuffle(_candidates)
-    for _d in _candidates:
-        _lock = open(f"/tmp/crane-test-domain-{_d}.lock", "w")
-        try:
-            fcntl.flock(_lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            _lock.close()
-            continue
-        os.environ["ROS_DOMAIN_ID"] = str(_d)
-        break
+    # A domain no other test session on this machine holds (its lock file is held for
+    # the whole session). TEST_DOMAINS keeps clear of 0 and of the scripts' RUN_DOMAINS,
+    # so a test run never joins an experiment.
+    try:
+        os.environ["ROS_DOMAIN_ID"] = str(claim_free_domain(TEST_DOMAINS))
+    except DomainError as e:
+        sys.exit(f"conftest: {e}")
+    os.environ[HELD_ENV] = os.environ["ROS_DOMAIN_ID"]
 os.environ.setdefault("PYTHONUNBUFFERED", "1")
 os.environ.setdefault("MPLBACKEND", "Agg")
 
