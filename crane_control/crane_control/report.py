@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +21,40 @@ def load_log(path: str | Path):
     import pandas as pd
 
     return pd.read_csv(path)
+
+
+_PART = re.compile(r"log\.part(\d+)\.csv")
+
+
+def log_parts(folder: str | Path) -> list[Path]:
+    """The run's log files in the order the logger wrote them: ``log.csv``, then
+    ``log.part2.csv``, ``log.part3.csv``, ... (a law switch to a law with other record
+    entries continues in the next part)."""
+    folder = Path(folder)
+    numbered = sorted(
+        (int(m.group(1)), p) for p in folder.iterdir() if (m := _PART.fullmatch(p.name))
+    )
+    first = folder / "log.csv"
+    return ([first] if first.is_file() else []) + [p for _, p in numbered]
+
+
+def load_run_log(folder: str | Path):
+    """The whole run's log, every part in order, as one DataFrame; and the files read.
+
+    Parts are concatenated on the columns every part has (time, state, target, force,
+    ``law``...), in the first part's order: a column only some laws log (APD-SMC's P̂) is
+    left out when the run switched to a law without it, since one law's entry is not
+    another's. ``time_s`` counts from the run's first record in every part.
+    """
+    import pandas as pd
+
+    files = log_parts(folder)
+    if not files:
+        raise FileNotFoundError(f"no log.csv in {folder}")
+    frames = [pd.read_csv(f) for f in files]
+    common = [c for c in frames[0].columns if all(c in f.columns for f in frames[1:])]
+    df = pd.concat([f[common] for f in frames], ignore_index=True)
+    return df, files
 
 
 def run_metrics(df, target: float | None = None) -> dict[str, float]:
