@@ -11,11 +11,16 @@ from __future__ import annotations
 import argparse
 import datetime as dt
 import os
+import shutil
 import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
+
+import yaml
+
+from crane_msgs_py.domain import hold_domain_or_exit
 
 ROOT = Path(__file__).resolve().parents[1]
 INSTALL = ROOT / "install"
@@ -28,13 +33,33 @@ CASES = {
 }
 LAWS = ("apdsmc", "lqr", "ecc", "smc", "pd")
 RATE_HZ = 1000.0
+INTERRUPTED = 130
+"""Exit status of a run stopped by Ctrl-C / SIGINT (128 + SIGINT, as a shell reports it)."""
+NODE_EXECUTABLES = (
+    ("crane_control", "logger"),
+    ("crane_control", "controller"),
+    ("crane_sim", "sim"),
+)
+
+
+PROG = "scripts/experiment"
+
+EXIT_STATUS = """exit status:
+  0    the run is complete (metrics.json and plot.png written)
+  1    a node failed or the run did not finish (node logs in the run folder)
+  2    bad input: an option, a --params file, --out, a start parameter a node refused,
+       or a domain that another run uses (nothing was started or kept)
+  130  interrupted (Ctrl-C / SIGINT): the nodes were stopped, the log is complete up to
+       there and its metrics are written, but the run is shorter than --duration"""
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
     p = argparse.ArgumentParser(
-        prog="scripts/experiment",
+        prog=PROG,
         description="Run the paper's experiment on the simulated testbed: simulator, "
         "controller and CSV logger as separate ROS 2 processes.",
+        epilog=EXIT_STATUS,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--law", choices=LAWS, default="apdsmc", help="control law (apdsmc)")
     p.add_argument("--case", choices=tuple(CASES), default="nominal", help="paper case")
@@ -62,6 +87,32 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         if not f.is_file():
             p.error(f"--params {f}: no such file")
     return a
+
+
+def check_params_file(path: Path) -> str:
+    """Reason ``path`` is not a ROS parameter file (YAML, a mapping of node names), or "".
+
+    Checked before any node starts: a node given a malformed file dies in rcl with a
+    traceback that names neither the problem nor its line.
+    """
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as e:
+        return f"--params {path}: cannot read it: {getattr(e, 'strerror', None) or e}"
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None) or getattr(e, "context_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(e, "problem", None) or str(e).splitlines()[0]
+        return f"--params {path}: not valid YAML{where}: {problem}"
+    if not isinstance(doc, dict) or not doc:
+        got = "an empty file" if doc is None else f"a {type(doc).__name__}"
+        return (
+            f"--params {path}: expected a mapping of node names "
+            f"(crane_controller: {{ros__parameters: {{...}}}}), got {got}"
+        )
+    return ""
 
 
 def exe(package: str, name: str) -> str:
@@ -127,7 +178,10 @@ def last_csv_row(path: Path) -> dict[str, str] | None:
 
 
 def progress(run: Path, t_wall: float, duration: float) -> str:
-    row = last_csv_row(run / "log.csv")
+    from crane_control.report import log_parts
+
+    parts = log_parts(run) if run.is_dir() else []
+    row = last_csv_row(parts[-1]) if parts else None
     if row is None:
         return f"  {t_wall:5.1f} s  waiting for the first control step"
     import math
@@ -141,6 +195,18 @@ def progress(run: Path, t_wall: float, duration: float) -> str:
 
 GRAPH_TIMEOUT_S = 60.0
 """Longest wait for the logger and the controller to appear on the ROS graph [s]."""
+
+DISCOVERY_WINDOW_S = 4.0
+"""How long the graph is watched for crane nodes before anything starts [s]. A node
+already on the domain becomes visible to a new participant only when it next announces
+itself, and Fast DDS announces every 3 s (measured on this VM: 0-2.7 s, docs/safety.md);
+the last second is for a loaded machine's pauses and for the endpoints that follow."""
+
+NAMES_SETTLE_S = 0.5
+"""After a first sight of a crane node, how much longer to watch for the names [s]."""
+
+CRANE_NODES = ("crane_sim", "crane_controller", "crane_logger", "crane_driver")
+"""Node names of the suite: one of them on the domain means another run is there."""
 
 
 def graph_ready(node) -> bool:
@@ -157,74 +223,267 @@ def graph_ready(node) -> bool:
     )
 
 
-def wait_for_graph(procs: list[Proc], timeout: float) -> bool:
+def crane_nodes_seen(node) -> list[str]:
+    """What of a crane run ``node`` sees on the graph: the suite's nodes by name, and any
+    other node with a publisher or subscription on joint_states, force_command or
+    controller_state (in any namespace)."""
+    from crane_msgs_py.topics import CONTROLLER_STATE, FORCE_COMMAND, JOINT_STATES
+
+    own = node.get_fully_qualified_name()
+
+    def fq(ns: str, name: str) -> str:
+        return ns.rstrip("/") + "/" + name
+
+    found = [
+        fq(ns, name)
+        for name, ns in node.get_node_names_and_namespaces()
+        if name in CRANE_NODES and fq(ns, name) != own
+    ]
+    topics = (JOINT_STATES, FORCE_COMMAND, CONTROLLER_STATE)
+    for topic, _ in node.get_topic_names_and_types():
+        if topic.rsplit("/", 1)[-1] not in topics:
+            continue
+        for kind, infos in (
+            ("publisher", node.get_publishers_info_by_topic(topic)),
+            ("subscriber", node.get_subscriptions_info_by_topic(topic)),
+        ):
+            for info in infos:
+                who = fq(info.node_namespace, info.node_name)
+                if who != own and who not in found:
+                    found.append(f"{who} ({kind} of {topic})")
+    return found
+
+
+class Graph:
+    """This process's view of the ROS graph: one node in a context of its own, with
+    rclpy's signal handlers left out (Ctrl-C stays a KeyboardInterrupt here)."""
+
+    def __init__(self) -> None:
+        import rclpy
+        import rclpy.context
+        import rclpy.executors
+        from rclpy.signals import SignalHandlerOptions
+
+        self._ctx = rclpy.context.Context()
+        rclpy.init(context=self._ctx, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node(
+            "experiment_runner", context=self._ctx, start_parameter_services=False
+        )
+        self._ex = rclpy.executors.SingleThreadedExecutor(context=self._ctx)
+        self._ex.add_node(self.node)
+
+    def spin(self, seconds: float) -> None:
+        self._ex.spin_once(timeout_sec=seconds)
+
+    def crane_nodes(self, window: float) -> list[str]:
+        """:func:`crane_nodes_seen` after watching the graph for ``window`` seconds (less
+        when something is seen earlier)."""
+        deadline = time.monotonic() + window
+        while True:
+            found = crane_nodes_seen(self.node)
+            if found:
+                # an endpoint can be seen before its node's name: a moment for the names
+                time.sleep(NAMES_SETTLE_S)
+                return crane_nodes_seen(self.node) or found
+            if time.monotonic() >= deadline:
+                return found
+            time.sleep(0.05)  # the graph is updated by the middleware's own threads
+
+    def close(self) -> None:
+        self._ctx.try_shutdown()
+
+
+def wait_for_graph(graph: Graph, procs: list[Proc], timeout: float) -> str:
     """Wait until the controller publishes controller_state and subscribes joint_states and
-    the logger subscribes both, as this process sees the graph.
+    the logger subscribes both, as this process sees the graph; "" then, else the reason.
 
     The plant starts only then, so that under load (discovery can take seconds) the first
     samples and records are not sent before the logger's subscriptions are matched: a lost
     first record would shift a lock-step log against the pure model.
     """
-    import rclpy
-    import rclpy.context
-    import rclpy.executors
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if graph_ready(graph.node):
+            # the graph is what this process sees; give the nodes' own matching a moment
+            time.sleep(0.5)
+            return ""
+        for p in procs:
+            if not p.alive():
+                return exit_reason(p, "during start-up")
+        graph.spin(0.05)
+    return f"the logger and the controller did not appear within {timeout:.0f} s"
 
-    ctx = rclpy.context.Context()
-    rclpy.init(context=ctx)
-    try:
-        node = rclpy.create_node("experiment_runner", context=ctx, start_parameter_services=False)
-        ex = rclpy.executors.SingleThreadedExecutor(context=ctx)
-        ex.add_node(node)
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if graph_ready(node):
-                # the graph is what this process sees; give the nodes' own matching a moment
-                time.sleep(0.5)
-                return True
-            for p in procs:
-                if not p.alive():
-                    print(f"error: {p.name} exited during start-up (status {p.p.returncode}):")
-                    print(p.tail())
-                    return False
-            ex.spin_once(timeout_sec=0.05)
-        print(f"error: the logger and the controller did not appear within {timeout:.0f} s")
-        return False
-    finally:
-        ctx.try_shutdown()
+
+def exit_reason(p: Proc, when: str) -> str:
+    """Why ``p`` exited: its status and the line of its log that says why (a node that
+    refuses a start parameter prints one ``error: ...`` line and exits 2)."""
+    text = p.log.read_text(errors="replace") if p.log.exists() else ""
+    lines = [ln.strip() for ln in text.splitlines()[-40:] if ln.strip()]
+    said = [ln for ln in lines if ln.startswith("error:") or "Error" in ln] or lines[-1:]
+    why = said[-1] if said else "no output"
+    return f"{p.name} exited {when} (status {p.p.returncode}): {why}"
+
+
+class StartError(Exception):
+    """The run could not start; ``status`` 2 when the input is to blame (a parameter a
+    node refused), 1 otherwise."""
+
+    def __init__(self, message: str, status: int = 1) -> None:
+        super().__init__(message)
+        self.status = status
+
+
+def fail(message: str) -> int:
+    """One line on stderr for bad input; the exit status 2."""
+    print(f"{PROG}: error: {message}", file=sys.stderr)
+    return 2
+
+
+def check_out(run: Path) -> str:
+    """Reason ``--out`` cannot be a new run folder, or "" (checked before anything starts)."""
+    if os.path.lexists(run):
+        return f"--out {run} exists; choose another --out (runs are never overwritten)"
+    probe = run.parent
+    while not probe.exists():
+        if probe == probe.parent:
+            break
+        probe = probe.parent
+    if not probe.is_dir():
+        return f"--out {run}: {probe} is not a folder"
+    if not os.access(probe, os.W_OK | os.X_OK):
+        return f"--out {run}: {probe} is not writable"
+    return ""
+
+
+def make_folders(run: Path, node_logs: Path) -> list[Path]:
+    """Create ``run``'s missing parents and the hidden node-log folder beside it; returns
+    the folders created, deepest last (what a failed start removes again)."""
+    missing = [d for d in (*reversed(run.parents), node_logs) if not d.exists()]
+    made: list[Path] = []
+    for d in missing:
+        try:
+            d.mkdir()
+        except OSError as e:
+            remove_created(made)
+            raise StartError(f"--out {run}: cannot create {d}: {e.strerror or e}", 2) from e
+        made.append(d)
+    return made
+
+
+def remove_created(folders: list[Path], run: Path | None = None) -> None:
+    """Undo a start that failed: the run folder the logger created (it did not exist
+    before: :func:`check_out`), then ``folders`` from the deepest (only if empty, except
+    the node-log folder, which is ours alone)."""
+    if run is not None and run.is_dir():
+        shutil.rmtree(run, ignore_errors=True)
+    for d in reversed(folders):
+        if d.name.startswith(".") and d.name.endswith(".nodes"):
+            shutil.rmtree(d, ignore_errors=True)
+        else:
+            try:
+                d.rmdir()
+            except OSError:
+                pass
 
 
 def main(argv: list[str]) -> int:
     a = parse_args(argv)
+    for f in a.params:
+        reason = check_params_file(f)
+        if reason:
+            return fail(reason)
+    domain = hold_domain_or_exit(PROG)
     stamp = dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-    run = a.out or ROOT / "runs" / f"{stamp}-{a.law}-{a.case}"
-    if run.exists():
-        print(f"error: {run} exists; choose another --out (runs are never overwritten)")
-        return 2
-    run.parent.mkdir(parents=True, exist_ok=True)
+    run = Path(os.path.abspath(a.out or ROOT / "runs" / f"{stamp}-{a.law}-{a.case}"))
+    reason = check_out(run)
+    if reason:
+        return fail(reason)
     node_logs = run.parent / f".{run.name}.nodes"
-    node_logs.mkdir(exist_ok=True)
+    mode = "lockstep" if a.lockstep else "realtime"
+    for package, name in NODE_EXECUTABLES:
+        exe(package, name)  # exits with the reason before anything is created
+    print(
+        f"experiment: law={a.law} case={a.case} duration={a.duration:g} s mode={mode}\n"
+        f"  run folder {run}\n  ROS_DOMAIN_ID={domain} (join the run from another shell "
+        f"with ROS_DOMAIN_ID={domain}; never start a second run on it) "
+        f"ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE')}",
+        flush=True,
+    )
+    graph: Graph | None = None
+    made: list[Path] = []
+    started: list[bool] = []  # gets an entry once the plant runs
+    try:
+        made = make_folders(run, node_logs)
+        graph = Graph()
+        found = graph.crane_nodes(DISCOVERY_WINDOW_S)
+        if found:
+            remove_created(made)
+            return fail(
+                f"ROS_DOMAIN_ID={domain} already has crane nodes: {', '.join(found)}; "
+                "another run is using this domain. Stop it (a node killed with SIGKILL stays "
+                "listed for about 20 s), or unset ROS_DOMAIN_ID so that scripts/experiment "
+                "picks a free domain; nothing was started"
+            )
+        runner = run_in_process if a.in_process else run_nodes
+        rc = runner(a, run, node_logs, graph, started)
+    except StartError as e:
+        print(f"{PROG}: error: {e}", file=sys.stderr)
+        if not started:
+            remove_created(made, run)
+            if made:
+                print(f"  nothing was kept: the same --out can be used again ({run})")
+        else:
+            keep_node_logs(run, node_logs, made)
+        return e.status
+    except KeyboardInterrupt:
+        if not started:
+            remove_created(made, run)
+            print("\ninterrupted before the run started: nothing was kept")
+        return INTERRUPTED
+    finally:
+        if graph is not None:
+            graph.close()
+    return rc
 
+
+def keep_node_logs(run: Path, node_logs: Path, made: list[Path]) -> None:
+    """After a failure mid-run: the node logs go into the run folder (beside the partial
+    log), or everything goes when the logger never created the folder."""
+    if run.is_dir():
+        for f in node_logs.iterdir():
+            f.rename(run / f"node-{f.name}")
+        node_logs.rmdir()
+        print(f"  the partial run and the node logs are in {run}")
+    else:
+        remove_created(made)
+
+
+def params_args(files: list[str]) -> list[str]:
+    out: list[str] = []
+    for f in files:
+        out += ["--params-file", f]
+    return out
+
+
+def param_files(a: argparse.Namespace) -> tuple[list[str], list[str], list[str]]:
+    """The testbed's, the case's and the user's parameter files."""
     common = [str(PARAMS / "testbed.yaml")]
     case = [str(PARAMS / CASES[a.case])] if CASES[a.case] else []
     user = [str(f.resolve()) for f in a.params]
+    return common, case, user
 
-    def params_args(files: list[str]) -> list[str]:
-        out: list[str] = []
-        for f in files:
-            out += ["--params-file", f]
-        return out
 
+def run_nodes(
+    a: argparse.Namespace, run: Path, node_logs: Path, graph: Graph, started: list[bool]
+) -> int:
+    """The three nodes as three processes; ``started`` gets an entry once the plant runs
+    (from then on a failure keeps what was logged)."""
+    common, case, user = param_files(a)
     steps = round(a.duration * RATE_HZ)
     mode = "lockstep" if a.lockstep else "realtime"
-    print(
-        f"experiment: law={a.law} case={a.case} duration={a.duration:g} s mode={mode}\n"
-        f"  run folder {run}\n  ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID')} "
-        f"ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE')}"
-    )
     procs: list[Proc] = []
     rcs: dict[str, int] = {}
-    if a.in_process:
-        return run_in_process(a, run, node_logs, common, case, user, steps, mode)
+    interrupted = False
     try:
         # Logger and controller first, the plant last, so sim time ~ log time and the
         # first samples already find a controller.
@@ -253,8 +512,11 @@ def main(argv: list[str]) -> int:
             node_logs / "controller.log",
         )
         procs.append(controller)
-        if not wait_for_graph([logger, controller], timeout=GRAPH_TIMEOUT_S):
-            return 1
+        reason = wait_for_graph(graph, [logger, controller], timeout=GRAPH_TIMEOUT_S)
+        if reason:
+            bad = [p for p in procs if not p.alive() and p.p.returncode == 2]
+            raise StartError(reason, 2 if bad else 1)
+        graph.close()  # not needed any more: one participant less during the run
         sim_extra = ["-p", f"mode:={mode}"]
         if a.lockstep:
             # Wait for the controller and the logger (both subscribe joint_states), so the
@@ -271,14 +533,19 @@ def main(argv: list[str]) -> int:
             node_logs / "sim.log",
         )
         procs.append(sim)
+        started.append(True)
 
         # The logger ends the run: with duration:=D it writes the steps with time_s < D
         # and exits by itself (summary.json: interrupted false); then the others stop.
         # In lock-step the simulator may finish first (lockstep_steps).
         early = [controller] if a.lockstep else [controller, sim]
-        if not watch_run(a, run, logger, early):
-            return 1
+        reason = watch_run(a, run, logger, early)
+        if reason:
+            raise StartError(reason)
     except KeyboardInterrupt:
+        if not started:
+            raise
+        interrupted = True
         print("\ninterrupted: stopping the nodes (the log stays complete)")
     finally:
         # Stop in reverse start order (sim, controller, logger) so the logger records
@@ -291,28 +558,23 @@ def main(argv: list[str]) -> int:
     bad = {k: v for k, v in rcs.items() if v not in (0, -signal.SIGINT)}
     if bad:
         print(f"warning: exit status {bad}; node logs in {node_logs}")
-    return finish(a, run, node_logs, mode)
+    rc = finish(a, run, node_logs, mode)
+    return INTERRUPTED if interrupted else rc
 
 
 def run_in_process(
-    a: argparse.Namespace,
-    run: Path,
-    node_logs: Path,
-    common: list[str],
-    case: list[str],
-    user: list[str],
-    steps: int,
-    mode: str,
+    a: argparse.Namespace, run: Path, node_logs: Path, graph: Graph, started: list[bool]
 ) -> int:
     """The same run with the three nodes on one executor (``crane_control.bringup``).
 
     Every params file goes to the one process; their ``crane_sim:`` / ``crane_controller:``
     sections apply to their node only, and the command-line overrides name their node.
     """
+    common, case, user = param_files(a)
+    steps = round(a.duration * RATE_HZ)
+    mode = "lockstep" if a.lockstep else "realtime"
     files = [*common, str(PARAMS / "table1.yaml"), *case, *user]
-    argv = [sys.executable, "-m", "crane_control.bringup", "--ros-args"]
-    for f in files:
-        argv += ["--params-file", f]
+    argv = [sys.executable, "-m", "crane_control.bringup", "--ros-args", *params_args(files)]
     argv += [
         "-p",
         f"crane_logger:output_dir:={run}",
@@ -331,25 +593,36 @@ def run_in_process(
             "-p",
             "crane_sim:lockstep_min_subscribers:=2",
         ]
+    graph.close()
+    # One process: its plant runs as soon as its nodes are up.
     proc = Proc("bringup", argv, node_logs / "bringup.log")
+    started.append(True)
     rc: int | None = None
+    interrupted = False
     try:
-        if not watch_run(a, run, proc, []):
-            return 1
+        reason = watch_run(a, run, proc, [])
+        if reason:
+            raise StartError(reason)
     except KeyboardInterrupt:
+        interrupted = True
         print("\ninterrupted: stopping the nodes (the log stays complete)")
     finally:
         rc = proc.stop()
+    if rc == 2 and not interrupted:
+        # a node of the bringup refused its start parameters: nothing ran
+        started.clear()
+        raise StartError(exit_reason(proc, "at start"), 2)
     if rc not in (0, -signal.SIGINT):
         print(f"error: the in-process bringup exited with status {rc}:")
         print((node_logs / "bringup.log").read_text(errors="replace")[-2000:])
-        return 1
-    return finish(a, run, node_logs, mode)
+        return INTERRUPTED if interrupted else 1
+    rc = finish(a, run, node_logs, mode)
+    return INTERRUPTED if interrupted else rc
 
 
-def watch_run(a: argparse.Namespace, run: Path, ender: Proc, others: list[Proc]) -> bool:
-    """Print progress once a second until ``ender`` exits (the run is over). False, with
-    the reason printed, when one of ``others`` exits first or the run takes too long."""
+def watch_run(a: argparse.Namespace, run: Path, ender: Proc, others: list[Proc]) -> str:
+    """Print progress once a second until ``ender`` exits (the run is over). The reason,
+    when one of ``others`` exits first or the run takes too long; else ""."""
     t0 = time.monotonic()
     next_print = 1.0
     limit = (60.0 + 20.0 * a.duration) if a.lockstep else (a.duration + 30.0)
@@ -357,39 +630,49 @@ def watch_run(a: argparse.Namespace, run: Path, ender: Proc, others: list[Proc])
         el = time.monotonic() - t0
         for p in others:
             if not p.alive():
-                print(f"error: {p.name} exited early (status {p.p.returncode}):")
-                print(p.tail())
-                return False
+                return exit_reason(p, "early")
         if el > limit:
-            print(f"error: the run did not finish within {limit:.0f} s")
-            return False
+            return f"the run did not finish within {limit:.0f} s"
         if not a.quiet and el >= next_print:
             print(progress(run, el, a.duration), flush=True)
             next_print += 1.0
         time.sleep(0.05)
-    return True
+    return ""
 
 
 def finish(a: argparse.Namespace, run: Path, node_logs: Path, mode: str) -> int:
-    """Move the node logs into the run folder, then write metrics.json and plot.png."""
+    """Move the node logs into the run folder, then write metrics.json and plot.png from
+    the whole log (every part file)."""
     for f in node_logs.iterdir():
         f.rename(run / f"node-{f.name}")
     node_logs.rmdir()
 
-    log = run / "log.csv"
-    if not log.exists():
-        print(f"error: no {log}")
-        return 1
-    from crane_control.report import load_log, plot_run, run_metrics, summary_lines, write_metrics
+    from crane_control.report import (
+        load_run_log,
+        plot_run,
+        run_metrics,
+        summary_lines,
+        write_metrics,
+    )
 
-    df = load_log(log)
+    try:
+        df, files = load_run_log(run)
+    except FileNotFoundError as e:
+        print(f"error: {e}")
+        return 1
     if len(df) < 2:
-        print(f"error: {log} has {len(df)} rows")
+        print(f"error: the log of {run} has {len(df)} rows")
         return 1
     m = run_metrics(df)
     write_metrics(m, run / "metrics.json")
     plot_run(df, run / "plot.png", title=f"{a.law} — {a.case} ({mode})")
-    print(f"\n{len(df)} control steps logged over {df['time_s'].iloc[-1]:.3f} s; metrics:")
+    where = (
+        files[0].name
+        if len(files) == 1
+        else f"{len(files)} parts: " + ", ".join(f.name for f in files)
+    )
+    print(f"\n{len(df)} control steps logged over {df['time_s'].iloc[-1]:.3f} s ({where});")
+    print("metrics:")
     for line in summary_lines(m):
         print("  " + line)
     print(f"files: {', '.join(sorted(p.name for p in run.iterdir()))}\n  in {run}")
