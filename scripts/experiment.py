@@ -4,6 +4,10 @@ Started by ``scripts/experiment`` (which sets up and fixes the ROS environment).
 simulator, the controller and the logger as three processes, exactly what ``ros2 run``
 would start, waits ``--duration`` seconds, stops them with SIGINT (as ``ros2 launch``
 does), then writes metrics.json and plot.png beside the logger's files.
+
+Before anything starts it checks its input (``--params`` files, ``--out``), holds its ROS
+domain (:mod:`crane_msgs_py.domain`) and refuses a domain where another run's nodes are
+already on the graph; a start that fails removes what it created. Exit statuses: --help.
 """
 
 from __future__ import annotations
@@ -48,7 +52,7 @@ EXIT_STATUS = """exit status:
   0    the run is complete (metrics.json and plot.png written)
   1    a node failed or the run did not finish (node logs in the run folder)
   2    bad input: an option, a --params file, --out, a start parameter a node refused,
-       or a domain that another run uses (nothing was started or kept)
+       or a domain that another run uses (nothing is kept: the same --out works again)
   130  interrupted (Ctrl-C / SIGINT): the nodes were stopped, the log is complete up to
        there and its metrics are written, but the run is shorter than --duration"""
 
@@ -344,11 +348,9 @@ def check_out(run: Path) -> str:
     if os.path.lexists(run):
         return f"--out {run} exists; choose another --out (runs are never overwritten)"
     probe = run.parent
-    while not probe.exists():
-        if probe == probe.parent:
-            break
+    while not os.path.exists(probe) and probe != probe.parent:
         probe = probe.parent
-    if not probe.is_dir():
+    if not os.path.isdir(probe):
         return f"--out {run}: {probe} is not a folder"
     if not os.access(probe, os.W_OK | os.X_OK):
         return f"--out {run}: {probe} is not writable"

@@ -7,6 +7,7 @@ import pytest
 
 PURE_MODULES = [
     "crane_msgs_py",
+    "crane_msgs_py.domain",
     "crane_msgs_py.state",
     "crane_msgs_py.topics",
     "crane_sim.model",
