@@ -524,6 +524,10 @@ def run_nodes(
             # Wait for the controller and the logger (both subscribe joint_states), so the
             # first record is logged too.
             sim_extra += ["-p", f"lockstep_steps:={steps}", "-p", "lockstep_min_subscribers:=2"]
+        else:
+            # Real time waits for the same two readers: a sample sent before the logger's
+            # subscription has matched never reaches it.
+            sim_extra += ["-p", "start_min_subscribers:=2"]
         sim = Proc(
             "sim",
             [
@@ -595,6 +599,8 @@ def run_in_process(
             "-p",
             "crane_sim:lockstep_min_subscribers:=2",
         ]
+    else:
+        argv += ["-p", "crane_sim:start_min_subscribers:=2"]
     graph.close()
     # One process: its plant runs as soon as its nodes are up.
     proc = Proc("bringup", argv, node_logs / "bringup.log")
@@ -678,7 +684,21 @@ def finish(a: argparse.Namespace, run: Path, node_logs: Path, mode: str) -> int:
     for line in summary_lines(m):
         print("  " + line)
     print(f"files: {', '.join(sorted(p.name for p in run.iterdir()))}\n  in {run}")
+    summary = read_summary(run / "summary.json")
+    if not summary.get("plant_log_complete", True):
+        print(f"warning: {summary.get('plant_log_note', 'the plant log is incomplete')}")
     return 0
+
+
+def read_summary(path: Path) -> dict:
+    """The logger's summary.json, or {} when it is missing or unreadable (the log itself is
+    what the report is made from)."""
+    import json
+
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
 
 
 if __name__ == "__main__":
