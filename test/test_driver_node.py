@@ -18,6 +18,7 @@ import math
 import os
 import socket
 import subprocess
+import sys
 import time
 from collections import deque
 from pathlib import Path
@@ -612,3 +613,90 @@ def test_apdsmc_through_driver_and_emulator_brings_the_trolley_to_0_6_m(rig, sta
     assert st["armed"], why
     assert st["x"] == pytest.approx(0.6, abs=0.02), why
     assert abs(st["theta"]) < math.radians(1.0)
+
+
+# --- live tuning: new nodes joining must not stall the armed loop ------------------------------
+
+JOINER = """
+import json, sys, time
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+
+rclpy.init()
+node = rclpy.create_node("live_tuning_joiner_" + sys.argv[1])
+heard = []
+node.create_subscription(DiagnosticArray, "/diagnostics", heard.append, 10)
+ex = SingleThreadedExecutor()
+ex.add_node(node)
+end = time.monotonic() + 1.5
+nodes = []
+while time.monotonic() < end:  # listen, and list the graph as ros2 node/topic list do
+    ex.spin_once(timeout_sec=0.05)
+    nodes = node.get_node_names_and_namespaces()
+    node.get_topic_names_and_types()
+client = AsyncParameterClient(node, "/crane_controller")
+ok = False
+if client.wait_for_services(timeout_sec=10.0):
+    fut = client.set_parameters([Parameter("apdsmc.k_p", value=50.0)])
+    ex.spin_until_future_complete(fut, timeout_sec=10.0)
+    ok = fut.done() and fut.result().results[0].successful
+print(json.dumps({"set": ok, "nodes": len(nodes)}))
+node.destroy_node()
+rclpy.shutdown()
+"""
+
+JOINS = 8
+
+
+@pytest.mark.timeout(240)
+@pytest.mark.skipif(bool(_apdsmc_unavailable()), reason=_apdsmc_unavailable() or "available")
+def test_nodes_joining_and_live_tuning_do_not_stall_the_armed_driver(rig, start_node, tmp_path):
+    # A new participant (a /diagnostics listener, `ros2 param set`) could freeze the driver
+    # for 333 ms: Fast DDS's shared-memory port health check under the participant's send
+    # lock, with rclpy's publish waiting on that lock while holding the GIL, so the device
+    # thread stopped too (docs/driver.md). The board's link watchdog here is 0.25 s: longer
+    # than a pause of this VM (up to ~150 ms), shorter than that freeze, which it trips
+    # (device_disarmed). The driver's and the controller's own timeouts stay above the
+    # freeze: a participant may still hold its own data back that long (documented), and
+    # this test is about the driver's device thread never stopping. One busy process loads
+    # the machine meanwhile, and every joiner is a fresh process: a new participant.
+    r = rig(
+        "--no-udp",
+        "--link-timeout",
+        "0.25",
+        pty=True,
+        driver=("-p", "command_timeout:=1.0", "-p", "device_timeout:=0.5"),
+        samples=False,
+    )
+    ctl = start_node("crane_control", "apdsmc", "-p", "stale_timeout:=0.8", "-p", "max_gap:=0.5")
+    burner = NodeProcess([sys.executable, "-c", "while True: pass"], tmp_path / "burner.log")
+    try:
+        assert wait_for(lambda: r.tb.status()["commands"] > 500, 30.0), r.driver.output()
+        deadline = time.monotonic() + 20.0
+        while True:
+            ok, msg = r.h.call("arm")
+            if ok or time.monotonic() > deadline:
+                break
+            time.sleep(0.2)
+        assert ok, f"{msg}\n{ctl.output()}"
+        for i in range(JOINS):
+            out = subprocess.run(
+                [sys.executable, "-c", JOINER, str(i)],
+                capture_output=True,
+                text=True,
+                timeout=60,
+            )
+            assert out.returncode == 0, out.stderr[-2000:]
+            assert json.loads(out.stdout.strip().splitlines()[-1])["set"], out.stdout
+        time.sleep(0.5)
+        diag = r.h.fresh_diag()
+    finally:
+        burner.stop()
+    why = f"{diag}\n{r.driver.output()}\n{ctl.output()}"
+    assert diag["faults"] == "none" and diag["mode"] == "armed", why
+    assert diag.get("publish_dropped", "0") == "0" == diag.get("publish_errors", "0"), why
+    assert r.tb.status()["armed"], why
+    assert "stale input" not in ctl.output(), why

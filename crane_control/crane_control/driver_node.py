@@ -54,7 +54,7 @@ from crane_msgs_py.params import (
 )
 from crane_msgs_py.qos import CONTROL_QOS, DIAGNOSTICS_QOS
 from crane_msgs_py.realtime import MAX_PRIORITY, check_priority, request_fifo_for_process
-from crane_msgs_py.runtime import StartupError, main_for
+from crane_msgs_py.runtime import BackgroundPublisher, StartupError, main_for
 from crane_msgs_py.topics import DIAGNOSTICS, FORCE_COMMAND, JOINT_STATES
 from crane_sim.testbed_protocol import (
     DEVICE_TO_HOST,
@@ -282,6 +282,12 @@ class DriverNode(Node):
             self.get_logger().warning(self._rt_status)
         elif granted:
             self.get_logger().info(self._rt_status)
+        # joint_states and /diagnostics leave from a thread of their own with the GIL
+        # released: a publish that the middleware blocks (a new participant joining can
+        # hold it for 333 ms) must not stop the device thread, which also needs the GIL.
+        self._out = BackgroundPublisher("crane_driver_pub")  # inherits the scheduling
+        self._publish_state = self._out.publisher(self._pub)
+        self._publish_diag = self._out.publisher(self._diag_pub)
         self._stop = threading.Event()  # the device thread inherits the scheduling
         self._thread = threading.Thread(target=self._io_loop, name="crane_driver_io", daemon=True)
         self._thread.start()
@@ -407,7 +413,7 @@ class DriverNode(Node):
                 self._send(Heartbeat(int(now * 1000)))
             events = core.drain_events()
         for s in samples:
-            self._pub.publish(
+            self._publish_state(
                 self._writer.write(s.stamp_ns, s.x, s.x_dot, s.theta, s.theta_dot, s.force)
             )
         self._log(events)
@@ -488,6 +494,8 @@ class DriverNode(Node):
                 "read_errors": self._read_errors,
                 "write_errors": self._write_errors,
                 "last_io_error": self._last_io_error or "none",
+                "publish_dropped": self._out.dropped,
+                "publish_errors": self._out.errors,
                 "scheduling": self._rt_status,
             }
         if mode is Mode.FAULT:
@@ -507,7 +515,7 @@ class DriverNode(Node):
         )
         arr = DiagnosticArray(status=[st])
         arr.header.stamp = self.get_clock().now().to_msg()
-        self._diag_pub.publish(arr)
+        self._publish_diag(arr)
 
     # --- sending (caller holds the lock) ------------------------------------------------
 
@@ -561,6 +569,7 @@ class DriverNode(Node):
         self._stop.set()
         if self._thread.is_alive():
             self._thread.join(timeout=1.0)
+        self._out.stop()  # before the publishers it uses are destroyed
         try:
             self._transport.close()
         except Exception:
