@@ -585,6 +585,18 @@ def _apdsmc_unavailable() -> str:
     return ""
 
 
+def _arm_once_commands_flow(r: Rig, ctl: NodeProcess) -> None:
+    """The controller answers every sample; arm once its commands flow."""
+    assert wait_for(lambda: r.tb.status()["commands"] > 500, 30.0), r.driver.output()
+    deadline = time.monotonic() + 20.0
+    while True:
+        ok, msg = r.h.call("arm")
+        if ok or time.monotonic() > deadline:
+            break
+        time.sleep(0.2)
+    assert ok, f"{msg}\n{ctl.output()}"
+
+
 @pytest.mark.slow
 @pytest.mark.skipif(bool(_apdsmc_unavailable()), reason=_apdsmc_unavailable() or "available")
 def test_apdsmc_through_driver_and_emulator_brings_the_trolley_to_0_6_m(rig, start_node):
@@ -598,15 +610,7 @@ def test_apdsmc_through_driver_and_emulator_brings_the_trolley_to_0_6_m(rig, sta
     # does not listen to joint_states itself, to leave the CPU to the loop.
     r = rig(samples=False)
     ctl = start_node("crane_control", "apdsmc", "-p", "max_gap:=0.2")
-    # The controller answers every sample; arm once its commands flow.
-    assert wait_for(lambda: r.tb.status()["commands"] > 500, 30.0), r.driver.output()
-    deadline = time.monotonic() + 20.0
-    while True:
-        ok, msg = r.h.call("arm")
-        if ok or time.monotonic() > deadline:
-            break
-        time.sleep(0.2)
-    assert ok, f"{msg}\n{ctl.output()}"
+    _arm_once_commands_flow(r, ctl)
     time.sleep(15.0)
     st = r.tb.status()
     why = f"{r.h.statuses}\n{r.driver.output()}\n{ctl.output()}"
@@ -674,14 +678,7 @@ def test_nodes_joining_and_live_tuning_do_not_stall_the_armed_driver(rig, start_
     ctl = start_node("crane_control", "apdsmc", "-p", "stale_timeout:=0.8", "-p", "max_gap:=0.5")
     burner = NodeProcess([sys.executable, "-c", "while True: pass"], tmp_path / "burner.log")
     try:
-        assert wait_for(lambda: r.tb.status()["commands"] > 500, 30.0), r.driver.output()
-        deadline = time.monotonic() + 20.0
-        while True:
-            ok, msg = r.h.call("arm")
-            if ok or time.monotonic() > deadline:
-                break
-            time.sleep(0.2)
-        assert ok, f"{msg}\n{ctl.output()}"
+        _arm_once_commands_flow(r, ctl)
         for i in range(JOINS):
             out = subprocess.run(
                 [sys.executable, "-c", JOINER, str(i)],
