@@ -151,6 +151,39 @@ def test_a_background_spin_reports_a_failing_callback_and_goes_on_until_stopped(
     assert not spin.alive()
 
 
+def test_a_background_publisher_sends_every_message_in_order_and_counts_what_it_drops(
+    ros_context,
+):
+    # The message object is reused between calls, as the driver's JointStateWriter does:
+    # what leaves must be what it held at the call.
+    from crane_msgs_py.runtime import BackgroundPublisher
+
+    node = Node("background_publisher_test", context=ros_context)
+    got: list[float] = []
+    node.create_subscription(Float64, "bg_pub_test", lambda m: got.append(m.data), CONTROL_QOS)
+    pub = node.create_publisher(Float64, "bg_pub_test", CONTROL_QOS)
+    ex = make_executor(context=ros_context)
+    ex.add_node(node)
+    out = BackgroundPublisher("bg_pub_test")
+    try:
+        publish = out.publisher(pub)
+        assert _spin_until(ex, lambda: pub.get_subscription_count() == 1, 10.0)
+        msg = Float64()
+        for i in range(50):
+            msg.data = float(i)
+            publish(msg)
+        assert _spin_until(ex, lambda: len(got) == 50, 10.0), got
+        assert got == [float(i) for i in range(50)]
+        assert out.errors == 0 and out.dropped == 0
+        out.limit = 0  # a middleware blocked for good: nothing more is queued
+        publish(msg)
+        assert out.dropped == 1 and out.pending() == 0
+    finally:
+        out.stop()
+        ex.shutdown()
+        node.destroy_node()
+
+
 rss_kb = load_script("soak").rss_kb
 
 
