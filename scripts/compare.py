@@ -214,6 +214,8 @@ def run_all_ros(laws, cases, duration: float, dt: float, out: Path):
 
     import pandas as pd
 
+    from crane_msgs_py.childproc import die_with_parent
+
     if abs(dt - 1e-3) > 1e-12:
         raise SystemExit("scripts/compare --ros: the simulator node runs at 1 kHz; use --dt 0.001")
     trajs: dict[str, dict] = {}
@@ -238,7 +240,13 @@ def run_all_ros(laws, cases, duration: float, dt: float, out: Path):
                 str(run),
             ]
             t0 = time.perf_counter()
-            r = subprocess.run(argv, capture_output=True, text=True, stdin=subprocess.DEVNULL)
+            r = subprocess.run(
+                argv,
+                capture_output=True,
+                text=True,
+                stdin=subprocess.DEVNULL,
+                preexec_fn=die_with_parent,  # its nodes die with this script
+            )
             if r.returncode != 0:
                 print(r.stdout[-3000:], r.stderr[-3000:], file=sys.stderr)
                 raise SystemExit(f"scripts/compare --ros: {case}/{name} failed")

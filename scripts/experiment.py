@@ -78,12 +78,15 @@ class Proc:
         self.name = name
         self.log = log
         self._fh = open(log, "wb")
+        from crane_msgs_py.childproc import die_with_parent  # dies with this script
+
         self.p = subprocess.Popen(
             argv,
             stdout=self._fh,
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
             start_new_session=True,
+            preexec_fn=die_with_parent,
         )
 
     def alive(self) -> bool:

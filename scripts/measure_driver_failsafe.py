@@ -36,6 +36,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from crane_msgs_py.childproc import die_with_parent
+
 ROOT = Path(__file__).resolve().parents[1]
 INSTALL = ROOT / "install"
 GOAL_MS = 25.0
@@ -189,6 +191,7 @@ class Board:
             stdout=self.log,
             stderr=subprocess.STDOUT,
             start_new_session=True,
+            preexec_fn=die_with_parent,
         )
         deadline = time.monotonic() + 15
         while not self.info_file.exists():
@@ -336,7 +339,13 @@ def start_controller(kind: str, k: int, tmp: Path) -> subprocess.Popen:
     else:
         argv = [sys.executable, __file__, "--as-publisher", "10.0"]
     log = open(tmp / f"controller-{k}.log", "wb")
-    return subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    return subprocess.Popen(
+        argv,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+        preexec_fn=die_with_parent,
+    )
 
 
 FAULTS = {
@@ -467,6 +476,7 @@ def main(argv: list[str]) -> int:
         subprocess.Popen(
             [sys.executable, __file__, "--as-probe", str(f), "90", str(c)],
             start_new_session=True,
+            preexec_fn=die_with_parent,
         )
         for c, f in zip(cpus, probe_files, strict=True)
     ]
@@ -486,6 +496,7 @@ def main(argv: list[str]) -> int:
         stdout=dlog,
         stderr=subprocess.STDOUT,
         start_new_session=True,
+        preexec_fn=die_with_parent,
     )
     op = Operator()
 

@@ -20,6 +20,8 @@ import sys
 import time
 from pathlib import Path
 
+from crane_msgs_py.childproc import die_with_parent
+
 ROOT = Path(__file__).resolve().parents[1]
 SIM = ROOT / "install" / "crane_sim" / "lib" / "crane_sim" / "sim"
 
@@ -46,7 +48,13 @@ def measure(seconds: float, sim_args: list[str]) -> float:
         sys.exit("measure_sim_rate: run it through scripts/measure_sim_rate (localhost only)")
     argv = [str(SIM)] + (["--ros-args", *sim_args] if sim_args else [])
     log = open(os.devnull, "wb")
-    proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    proc = subprocess.Popen(
+        argv,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+        preexec_fn=die_with_parent,
+    )
     ctx = Context()
     rclpy.init(context=ctx)
     node = rclpy.create_node("measure_sim_rate", context=ctx)

@@ -10,6 +10,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from crane_msgs_py.childproc import die_with_parent
+
 ROOT = Path(__file__).resolve().parents[1]
 INSTALL = ROOT / "install"
 """The colcon install space (scripts/setup builds it)."""
@@ -29,7 +31,9 @@ def executable(package: str, name: str) -> Path:
 
 
 class NodeProcess:
-    """A node executable run as a child process; always stopped by its fixture.
+    """A node executable run as a child process; always stopped by its fixture, and
+    killed by the kernel if this process dies first (:mod:`crane_msgs_py.childproc`; make
+    it from the test's own thread, which outlives it).
 
     Output goes to a log file (never a pipe that could fill up and block the node).
     """
@@ -45,6 +49,7 @@ class NodeProcess:
             stdin=subprocess.DEVNULL,
             env={**os.environ, **(env or {})},
             start_new_session=True,  # its own process group: signals reach only it
+            preexec_fn=die_with_parent,  # a crashed test session leaves no node running
         )
         self.returncode: int | None = None
 

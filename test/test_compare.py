@@ -10,6 +10,7 @@ import sys
 import pytest
 
 from crane_control.laws import LAWS
+from crane_msgs_py.childproc import die_with_parent
 from crane_sim.model import CraneParams, case3_disturbance
 
 from helpers import ROOT, load_script
@@ -104,6 +105,7 @@ def test_compare_through_the_ros_nodes_gives_the_same_numbers_as_the_pure_model(
         text=True,
         timeout=170,
         stdin=subprocess.DEVNULL,
+        preexec_fn=die_with_parent,  # its nodes die with this session, even in a crash
     )
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     assert "the same numbers" in r.stdout

@@ -12,6 +12,7 @@ import pandas as pd
 import pytest
 
 from crane_control.metrics import METRIC_KEYS
+from crane_msgs_py.childproc import die_with_parent
 
 from helpers import ROOT
 
@@ -25,6 +26,7 @@ def run_experiment(*args: str, timeout: float = 150.0) -> subprocess.CompletedPr
         text=True,
         timeout=timeout,
         stdin=subprocess.DEVNULL,
+        preexec_fn=die_with_parent,  # its nodes die with this session, even in a crash
     )
 
 

@@ -9,6 +9,7 @@ PURE_MODULES = [
     "crane_msgs_py",
     "crane_msgs_py.state",
     "crane_msgs_py.topics",
+    "crane_msgs_py.childproc",
     "crane_sim.model",
     "crane_sim.plant",
     "crane_sim.testbed_protocol",

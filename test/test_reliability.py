@@ -32,6 +32,7 @@ import pytest
 from crane_control.laws import APDSMCLaw
 from crane_control.loop import ControlLoop
 from crane_control.simulate import lockstep_stamp_ns, simulate
+from crane_msgs_py.childproc import die_with_parent
 from crane_sim.model import CraneParams, PlantState
 
 from helpers import ROOT, NodeProcess, executable
@@ -679,7 +680,9 @@ def test_row18_a_realtime_run_of_sim_controller_logger_loses_no_record_and_grows
     cmd = [sys.executable, str(ROOT / "scripts" / "soak.py"), "--duration", "20", "--sample"]
     cmd += ["2", "--out", str(tmp_path / "soak"), "--json", str(fig_path), "--max-drift-pct"]
     cmd += ["inf"]
-    p = subprocess.run(cmd, capture_output=True, text=True, timeout=170)
+    p = subprocess.run(
+        cmd, capture_output=True, text=True, timeout=170, preexec_fn=die_with_parent
+    )
     out = p.stdout + p.stderr
     print(out[-3000:])
     assert fig_path.exists(), out

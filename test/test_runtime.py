@@ -11,6 +11,7 @@ import pytest
 from rclpy.node import Node
 from std_msgs.msg import Float64
 
+from crane_msgs_py.childproc import die_with_parent
 from crane_msgs_py.qos import CONTROL_QOS
 from crane_msgs_py.runtime import DRAIN_IDLE_CALLS, PolledSubscription, drain, make_executor
 
@@ -98,7 +99,10 @@ def test_events_let_wait_are_still_run_when_the_node_is_stopped(ros_context, tmp
     import sys
 
     child = subprocess.Popen(
-        [sys.executable, "-c", CHILD], stdout=subprocess.PIPE, stderr=subprocess.STDOUT
+        [sys.executable, "-c", CHILD],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        preexec_fn=die_with_parent,
     )
     node = Node("patient_talker", context=ros_context)
     pub = node.create_publisher(Float64, "patient_topic", CONTROL_QOS)
