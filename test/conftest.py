@@ -7,9 +7,11 @@ for every child process (they inherit os.environ).
 
 from __future__ import annotations
 
+import faulthandler
 import fcntl
 import os
 import random
+import sys
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -38,6 +40,25 @@ os.environ.setdefault("PYTHONUNBUFFERED", "1")
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 from helpers import NodeProcess, executable
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """A crash of this process (a segfault in rclpy's C++) prints every thread's Python
+    stack on the terminal, not into a capture file that dies with the process.
+
+    pytest's own faulthandler writes to the terminal, but rclpy's ``EventsExecutor()``
+    calls ``faulthandler.enable()`` each time one is made, which points it at
+    ``sys.stderr``: during a test that is pytest's capture file, lost at the crash (the
+    run then ends with a bare "Segmentation fault"). So file-less ``enable()`` calls are
+    sent to a copy of the terminal's stderr taken here (capture is suspended now)."""
+    terminal = os.dup(sys.stderr.fileno())
+    enable = faulthandler.enable
+
+    def enable_on_terminal(file=None, all_threads: bool = True) -> None:
+        enable(file=terminal if file is None else file, all_threads=all_threads)
+
+    faulthandler.enable = enable_on_terminal
+    enable_on_terminal()
 
 
 @pytest.fixture
