@@ -64,7 +64,11 @@ def pytest_configure(config: pytest.Config) -> None:
 @pytest.fixture
 def start_node(tmp_path: Path) -> Iterator[Callable[..., NodeProcess]]:
     """Factory: ``start_node("crane_sim", "sim", "-p", "rate:=500.0")`` starts an installed
-    executable with ``--ros-args`` and stops it (and all others started) at teardown."""
+    executable with ``--ros-args`` and stops it (and all others started) at teardown.
+
+    ``start_node.stop_all()`` stops them earlier: a fixture that tears down in-process
+    subscribers calls it first, so no node is still sending to a subscription while it
+    is destroyed (a known crash of the events executor with Fast DDS, docs/testing.md)."""
     procs: list[NodeProcess] = []
 
     def _start(package: str, name: str, *ros_args: str, env: dict[str, str] | None = None):
@@ -78,9 +82,13 @@ def start_node(tmp_path: Path) -> Iterator[Callable[..., NodeProcess]]:
         procs.append(p)
         return p
 
+    def _stop_all() -> None:
+        for p in procs:
+            p.stop()
+
+    _start.stop_all = _stop_all
     yield _start
-    for p in procs:
-        p.stop()
+    _stop_all()
 
 
 @pytest.fixture

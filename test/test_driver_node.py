@@ -195,7 +195,8 @@ class Harness:
         return self.diag
 
     def close(self) -> None:
-        self._spin.stop()
+        if not self._spin.stop():  # never tear down under a spinning executor
+            raise RuntimeError("the harness's spin thread did not stop; left as it is")
         self.executor.shutdown()
         self.node.destroy_node()
 

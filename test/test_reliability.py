@@ -166,13 +166,14 @@ class Watcher:
     def close(self) -> None:
         self.force = None
         self.plant = False
-        self._spin.stop()
+        if not self._spin.stop():  # never tear down under a spinning executor
+            raise RuntimeError("the watcher's spin thread did not stop; left as it is")
         self.ex.shutdown()
         self.node.destroy_node()
 
 
 @pytest.fixture
-def watcher(ros_context):
+def watcher(ros_context, start_node):
     made: list[Watcher] = []
 
     def make() -> Watcher:
@@ -181,6 +182,7 @@ def watcher(ros_context):
         return w
 
     yield make
+    start_node.stop_all()  # nothing sends to the watcher's subscriptions as they go
     for w in made:
         w.close()
 

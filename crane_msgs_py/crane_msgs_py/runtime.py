@@ -269,10 +269,15 @@ class BackgroundSpin:
     def alive(self) -> bool:
         return self._thread.is_alive()
 
-    def stop(self, timeout: float = 2.0) -> None:
-        """Ends the thread (within about :data:`SPIN_TIMEOUT_S`); the executor stays."""
+    def stop(self, timeout: float = 10.0) -> bool:
+        """Ends the thread (within about :data:`SPIN_TIMEOUT_S`); the executor stays.
+
+        Returns whether the thread has ended. Shut the executor down and destroy its nodes
+        only then: rclpy does not support destroying them under a spinning executor (a
+        segfault, not an exception)."""
         self._stop.set()
         self._thread.join(timeout=timeout)
+        return not self._thread.is_alive()
 
 
 class PolledSubscription:
