@@ -40,6 +40,7 @@ from helpers import ROOT, NodeProcess, executable
 START_TIMEOUT = 30.0  # [s] node processes starting on a loaded machine
 STOP_BOUND = 1.0  # [s] row 17: a node stops within 1 s of SIGINT/SIGTERM
 SIM_COMMAND_TIMEOUT = 0.05  # [s] crane_sim's default command_timeout (docs/sim.md)
+SIM_DT = 1e-3  # [s] crane_sim's default step (rate 1000 Hz): one sample per plant step
 SIGNALS = pytest.mark.parametrize(
     "sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"]
 )
@@ -291,9 +292,13 @@ def test_row05_when_the_plant_stops_the_controller_reports_stale_input_about_sta
 
 @pytest.mark.ros
 @pytest.mark.timeout(90)
+@pytest.mark.parametrize("pause", [0.0, 1.0], ids=["running", "sim-paused-1s-at-the-kill"])
 def test_row06_when_the_controller_dies_the_sim_applies_zero_after_command_timeout_and_says_so(
-    start_node, watcher
+    start_node, watcher, pause
 ):
+    # Paused: the simulator is stopped (SIGSTOP) for ``pause`` seconds while it holds the
+    # last command, as a loaded VM once did; it then skips the backlog and its stamps jump
+    # by the pause, but the plant holds the command for command_timeout of plant time.
     sim = start_node("crane_sim", "sim")  # realtime, command_timeout 0.05 s (default)
     ctl = start_node("crane_control", "apdsmc")
     w = watcher()
@@ -306,6 +311,11 @@ def test_row06_when_the_controller_dies_the_sim_applies_zero_after_command_timeo
     )
     t_kill, t_kill_wall = time.monotonic(), time.time()
     ctl.signal(signal.SIGKILL)
+    if pause:  # within the hold (the simulator has taken the last command by now)
+        time.sleep(0.02)
+        sim.signal(signal.SIGSTOP)
+        time.sleep(pause)
+        sim.signal(signal.SIGCONT)
     assert ctl.wait(5.0) == -signal.SIGKILL
     # the simulator says so on /diagnostics
     assert wait_for(
@@ -321,10 +331,12 @@ def test_row06_when_the_controller_dies_the_sim_applies_zero_after_command_timeo
     assert level == 1 and "applying 0 N" in message, message  # WARN
     assert kv["applied_force_n"] == "0"
 
-    # In plant time (the samples' stamps): the controller's last command is held for
-    # command_timeout, then the applied force is 0 and stays 0. Each sample's effort is
-    # the force of the step that produced it: while the controller runs it changes every
-    # step, so the run of equal efforts before the final zeros is the last command, held.
+    # In plant time: the controller's last command is held for command_timeout, then the
+    # applied force is 0 and stays 0. Each sample's effort is the force of the step that
+    # produced it: while the controller runs it changes every step, so the run of equal
+    # efforts before the final zeros is the last command, held. Plant time is counted in
+    # samples, one step each, not read from the stamps: after a pause of the simulator
+    # longer than max_catch_up the plant stands still while the stamps jump by the pause.
     def zero_run() -> tuple[list, int]:
         st = list(w.states)
         i = len(st)
@@ -342,9 +354,10 @@ def test_row06_when_the_controller_dies_the_sim_applies_zero_after_command_timeo
     j = i - 1
     while j > 0 and st[j - 1][1] == last_force:
         j -= 1
-    held = zero_from - st[j][0]
+    held = (i - j) * SIM_DT
     print(
-        f"last command {last_force:.3f} N held for {1e3 * held:.1f} ms, then 0 N; "
+        f"last command {last_force:.3f} N held for {1e3 * held:.1f} ms, then 0 N "
+        f"(stamps {1e3 * (zero_from - st[j][0]):.0f} ms apart); "
         f"zero {1e3 * (zero_from - t_kill_wall):.0f} ms after the kill"
     )
     assert last_force != 0.0
