@@ -37,9 +37,9 @@ def die_with_parent() -> None:
     """``preexec_fn`` for :class:`subprocess.Popen`: the child gets SIGKILL when the thread
     that started it ends (see the module docstring).
 
-    Runs in the child between ``fork`` and ``exec``. If the parent died before the request
-    took effect (the child was already adopted by another process), the child kills itself
-    at once rather than run as an orphan."""
+    Runs in the child between ``fork`` and ``exec``. If the parent dies while the request
+    is being made (the child has been adopted by another process by the time it took
+    effect), the child kills itself at once rather than run as an orphan."""
     parent = os.getppid()
     if _prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) != 0:
         err = ctypes.get_errno()
