@@ -36,6 +36,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from crane_msgs_py.childproc import die_with_parent
 from crane_msgs_py.domain import hold_domain_or_exit
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -191,6 +192,7 @@ class Board:
             stdout=self.log,
             stderr=subprocess.STDOUT,
             start_new_session=True,
+            preexec_fn=die_with_parent,
         )
         deadline = time.monotonic() + 15
         while not self.info_file.exists():
@@ -338,7 +340,13 @@ def start_controller(kind: str, k: int, tmp: Path) -> subprocess.Popen:
     else:
         argv = [sys.executable, __file__, "--as-publisher", "10.0"]
     log = open(tmp / f"controller-{k}.log", "wb")
-    return subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    return subprocess.Popen(
+        argv,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+        preexec_fn=die_with_parent,
+    )
 
 
 FAULTS = {
@@ -470,6 +478,7 @@ def main(argv: list[str]) -> int:
         subprocess.Popen(
             [sys.executable, __file__, "--as-probe", str(f), "90", str(c)],
             start_new_session=True,
+            preexec_fn=die_with_parent,
         )
         for c, f in zip(cpus, probe_files, strict=True)
     ]
@@ -489,6 +498,7 @@ def main(argv: list[str]) -> int:
         stdout=dlog,
         stderr=subprocess.STDOUT,
         start_new_session=True,
+        preexec_fn=die_with_parent,
     )
     op = Operator()
 

@@ -7,6 +7,7 @@ for every child process (they inherit os.environ).
 
 from __future__ import annotations
 
+import faulthandler
 import os
 import sys
 from collections.abc import Callable, Iterator
@@ -35,10 +36,33 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 from helpers import NodeProcess, executable
 
 
+def pytest_configure(config: pytest.Config) -> None:
+    """A crash of this process (a segfault in rclpy's C++) prints every thread's Python
+    stack on the terminal, not into a capture file that dies with the process.
+
+    pytest's own faulthandler writes to the terminal, but rclpy's ``EventsExecutor()``
+    calls ``faulthandler.enable()`` each time one is made, which points it at
+    ``sys.stderr``: during a test that is pytest's capture file, lost at the crash (the
+    run then ends with a bare "Segmentation fault"). So file-less ``enable()`` calls are
+    sent to a copy of the terminal's stderr taken here (capture is suspended now)."""
+    terminal = os.dup(sys.stderr.fileno())
+    enable = faulthandler.enable
+
+    def enable_on_terminal(file=None, all_threads: bool = True) -> None:
+        enable(file=terminal if file is None else file, all_threads=all_threads)
+
+    faulthandler.enable = enable_on_terminal
+    enable_on_terminal()
+
+
 @pytest.fixture
 def start_node(tmp_path: Path) -> Iterator[Callable[..., NodeProcess]]:
     """Factory: ``start_node("crane_sim", "sim", "-p", "rate:=500.0")`` starts an installed
-    executable with ``--ros-args`` and stops it (and all others started) at teardown."""
+    executable with ``--ros-args`` and stops it (and all others started) at teardown.
+
+    ``start_node.stop_all()`` stops them earlier: a fixture that tears down in-process
+    subscribers calls it first, so no node is still sending to a subscription while it
+    is destroyed (a known crash of the events executor with Fast DDS, docs/testing.md)."""
     procs: list[NodeProcess] = []
 
     def _start(package: str, name: str, *ros_args: str, env: dict[str, str] | None = None):
@@ -52,9 +76,13 @@ def start_node(tmp_path: Path) -> Iterator[Callable[..., NodeProcess]]:
         procs.append(p)
         return p
 
+    def _stop_all() -> None:
+        for p in procs:
+            p.stop()
+
+    _start.stop_all = _stop_all
     yield _start
-    for p in procs:
-        p.stop()
+    _stop_all()
 
 
 @pytest.fixture

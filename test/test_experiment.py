@@ -16,6 +16,7 @@ import pandas as pd
 import pytest
 
 from crane_control.metrics import METRIC_KEYS
+from crane_msgs_py.childproc import die_with_parent
 from crane_msgs_py.domain import HELD_ENV, RUN_DOMAINS
 
 from helpers import ROOT, spin_until
@@ -43,6 +44,7 @@ def run_experiment(
         timeout=timeout,
         stdin=subprocess.DEVNULL,
         env=fresh_domain_env() if env is None else env,
+        preexec_fn=die_with_parent,  # its nodes die with this session, even in a crash
     )
 
 

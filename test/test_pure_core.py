@@ -10,6 +10,7 @@ PURE_MODULES = [
     "crane_msgs_py.domain",
     "crane_msgs_py.state",
     "crane_msgs_py.topics",
+    "crane_msgs_py.childproc",
     "crane_sim.model",
     "crane_sim.plant",
     "crane_sim.testbed_protocol",
