@@ -55,6 +55,53 @@ def pytest_configure(config: pytest.Config) -> None:
     enable_on_terminal()
 
 
+TIERS = ("unit", "node", "system")
+"""Every test is in exactly one tier (docs/testing.md): ``unit`` (pure: no rclpy, no node
+process; the default), ``node`` (one node, in-process or as a process, with rclpy) and
+``system`` (several nodes or a script that starts them). ``scripts/test --quick`` runs the
+unit tier."""
+
+_ROS_FIXTURES = ("start_node", "ros_context")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Give every unmarked test the unit tier; a test marked with two tiers is an error."""
+    for item in items:
+        tiers = [t for t in TIERS if item.get_closest_marker(t) is not None]
+        if len(tiers) > 1:
+            raise pytest.UsageError(f"{item.nodeid}: marked with tiers {tiers}; choose one")
+        if not tiers:
+            item.add_marker(pytest.mark.unit)
+
+
+def pytest_runtest_setup(item: pytest.Item) -> None:
+    """A unit test that asks for a ROS fixture is mis-tiered: fail it rather than let the
+    quick tier start nodes."""
+    if item.get_closest_marker("unit") is not None:
+        used = [f for f in _ROS_FIXTURES if f in getattr(item, "fixturenames", ())]
+        if used:
+            pytest.fail(f"unit-tier test uses {used}: mark it node or system", pytrace=False)
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_call(item: pytest.Item):
+    """While a unit-tier test runs, ``rclpy.init`` fails with a message naming the tier (the
+    quick tier must not start ROS; modules of other tiers may have imported rclpy)."""
+    rclpy = sys.modules.get("rclpy")
+    if rclpy is None or item.get_closest_marker("unit") is None:
+        return (yield)
+    real_init = rclpy.init
+
+    def refuse(*args, **kwargs):
+        raise RuntimeError(f"{item.nodeid} is in the unit tier: it may not call rclpy.init")
+
+    rclpy.init = refuse
+    try:
+        return (yield)
+    finally:
+        rclpy.init = real_init
+
+
 @pytest.fixture
 def start_node(tmp_path: Path) -> Iterator[Callable[..., NodeProcess]]:
     """Factory: ``start_node("crane_sim", "sim", "-p", "rate:=500.0")`` starts an installed

@@ -187,7 +187,7 @@ STARTERS = {
 }
 
 
-@pytest.mark.ros
+@pytest.mark.system
 @pytest.mark.timeout(120)
 @pytest.mark.parametrize("starter", list(STARTERS))
 def test_a_node_started_by_a_test_or_a_script_dies_when_its_starter_is_killed(starter, tmp_path):
@@ -218,7 +218,7 @@ SCRIPTS = {
 }
 
 
-@pytest.mark.ros
+@pytest.mark.system
 @pytest.mark.slow
 @pytest.mark.timeout(120)
 @pytest.mark.parametrize("script", list(SCRIPTS))

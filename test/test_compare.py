@@ -128,7 +128,7 @@ def test_default_folders_of_compares_started_at_the_same_moment_never_collide(co
     assert all(p.is_dir() and not any(p.iterdir()) for p in (first, second, third))
 
 
-@pytest.mark.ros
+@pytest.mark.system
 @pytest.mark.slow
 def test_compare_through_the_ros_nodes_gives_the_same_numbers_as_the_pure_model(tmp_path):
     # Case 3 needs the push (8-9 s) inside the run: 10 s of APD-SMC, three processes.

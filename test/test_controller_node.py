@@ -52,7 +52,7 @@ from crane_sim.model import REST, CraneParams, PlantState, rk4_step
 
 from helpers import spin_until
 
-pytestmark = [pytest.mark.ros, pytest.mark.timeout(60)]
+pytestmark = [pytest.mark.node, pytest.mark.timeout(60)]
 
 needs_apdsmc = pytest.mark.skipif(
     "apdsmc" not in LAWS,

@@ -27,7 +27,7 @@ import pytest
 
 from helpers import NodeProcess, executable
 
-pytestmark = [pytest.mark.ros, pytest.mark.timeout(90)]
+pytestmark = [pytest.mark.node, pytest.mark.timeout(90)]
 
 COUNTS_PER_RADIAN = 16384 / (2 * math.pi)
 TEST_TIMEOUTS = ("-p", "command_timeout:=0.5", "-p", "device_timeout:=0.5")

@@ -21,7 +21,7 @@ from crane_msgs_py.domain import HELD_ENV, RUN_DOMAINS
 
 from helpers import ROOT, spin_until
 
-pytestmark = [pytest.mark.ros, pytest.mark.slow]
+pytestmark = [pytest.mark.system, pytest.mark.slow]
 
 SCRIPT = ROOT / "scripts" / "experiment.py"
 

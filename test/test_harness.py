@@ -24,7 +24,7 @@ def test_that_crashes_after_making_an_events_executor(ros_context):
 """
 
 
-@pytest.mark.ros
+@pytest.mark.node
 @pytest.mark.timeout(120)
 def test_a_segfault_in_a_test_prints_the_python_stack_of_the_crashing_test(tmp_path):
     # rclpy's EventsExecutor() re-enables faulthandler on sys.stderr, which during a test is

@@ -33,7 +33,7 @@ from crane_msgs_py.topics import CONTROLLER_STATE, DIAGNOSTICS, JOINT_STATES, LA
 
 from helpers import NodeProcess, executable
 
-pytestmark = [pytest.mark.ros, pytest.mark.timeout(30)]
+pytestmark = [pytest.mark.node, pytest.mark.timeout(30)]
 
 APDSMC = (
     *CONTROLLER_STATE_HEADER,

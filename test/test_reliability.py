@@ -247,7 +247,7 @@ def sim_samples_after(w: Watcher, t: float) -> list[tuple[float, float, float]]:
 # --- row 5: stale input is reported within ~10 ms, not seconds later ---------------------------
 
 
-@pytest.mark.ros
+@pytest.mark.system
 @pytest.mark.timeout(60)
 def test_row05_when_the_plant_stops_the_controller_reports_stale_input_about_stale_timeout_later(
     start_node, watcher
@@ -290,7 +290,7 @@ def test_row05_when_the_plant_stops_the_controller_reports_stale_input_about_sta
 # --- row 6: the controller dies ----------------------------------------------------------------
 
 
-@pytest.mark.ros
+@pytest.mark.system
 @pytest.mark.timeout(90)
 @pytest.mark.parametrize("pause", [0.0, 1.0], ids=["running", "sim-paused-1s-at-the-kill"])
 def test_row06_when_the_controller_dies_the_sim_applies_zero_after_command_timeout_and_says_so(
@@ -370,6 +370,7 @@ def test_row06_when_the_controller_dies_the_sim_applies_zero_after_command_timeo
     assert sim.alive()
 
 
+@pytest.mark.system
 def test_a_controller_killed_and_started_again_gets_samples_and_drives_again(start_node, watcher):
     # A crashed controller can simply be started again. Once, after many kills on a loaded
     # machine, each restarted controller was matched yet got nothing from the running driver
@@ -467,7 +468,7 @@ def test_one_absurd_but_finite_sample_does_not_pin_the_force_at_max_force():
 # --- row 16: disk full while logging, control goes on -----------------------------------------
 
 
-@pytest.mark.ros
+@pytest.mark.system
 @pytest.mark.timeout(90)
 def test_row16_when_the_disk_is_full_the_logger_reports_once_stops_logging_and_control_goes_on(
     start_node, watcher, tmp_path
@@ -551,7 +552,7 @@ def test_row16_when_the_disk_is_full_the_logger_reports_once_stops_logging_and_c
 # --- row 17: SIGINT / SIGTERM to any node --------------------------------------------------
 
 
-@pytest.mark.ros
+@pytest.mark.system
 @pytest.mark.timeout(60)
 @SIGNALS
 def test_row17_a_signal_stops_the_simulator_within_1_s_exit_0_and_its_final_sample_applies_zero(
@@ -574,7 +575,7 @@ def test_row17_a_signal_stops_the_simulator_within_1_s_exit_0_and_its_final_samp
     assert before[1] == 3.0 and last[0] > before[0]
 
 
-@pytest.mark.ros
+@pytest.mark.system
 @pytest.mark.timeout(60)
 @SIGNALS
 def test_row17_a_signal_stops_the_controller_executable_within_1_s_exit_0_last_command_zero(
@@ -632,7 +633,7 @@ def _driver_missing() -> str:
     return ""
 
 
-@pytest.mark.ros
+@pytest.mark.system
 @pytest.mark.timeout(90)
 @pytest.mark.skipif(bool(_driver_missing()), reason=_driver_missing() or "installed")
 @SIGNALS
@@ -681,7 +682,7 @@ def test_row17_a_signal_stops_the_driver_within_1_s_exit_0_and_the_board_applies
 # --- row 18: the soak, short --------------------------------------------------------------
 
 
-@pytest.mark.ros
+@pytest.mark.system
 @pytest.mark.slow
 @pytest.mark.timeout(180)
 def test_row18_a_realtime_run_of_sim_controller_logger_loses_no_record_and_grows_no_memory(

@@ -17,7 +17,7 @@ from crane_msgs_py.runtime import DRAIN_IDLE_CALLS, PolledSubscription, drain, m
 
 from helpers import load_script
 
-pytestmark = [pytest.mark.ros, pytest.mark.timeout(60)]
+pytestmark = [pytest.mark.node, pytest.mark.timeout(60)]
 
 
 def _spin_until(ex, predicate, timeout: float) -> bool:

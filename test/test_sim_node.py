@@ -16,7 +16,7 @@ from crane_sim.model import CraneParams, PayloadPulse, PlantState, rk4_step, sim
 
 from helpers import spin_until
 
-pytestmark = [pytest.mark.ros, pytest.mark.timeout(90)]
+pytestmark = [pytest.mark.node, pytest.mark.timeout(90)]
 
 START_TIMEOUT = 20.0  # [s] a node process starting on a loaded machine
 
