@@ -41,13 +41,8 @@ from crane_msgs_py import topics
 from crane_msgs_py.convert import JointStateWriter
 from crane_msgs_py.qos import CONTROL_QOS
 from crane_msgs_py.runtime import PolledSubscription, run_nodes
-from crane_sim.plant import AnswerTiming, SampleClock, SettleGate
-from crane_sim.sim_node import (
-    CATCH_UP_STEPS_PER_TICK,
-    DEFAULT_TICKS_PER_STEP,
-    EVENT_LATENCY_S,
-    RealtimePacer,
-)
+from crane_sim.plant import DEFAULT_TICKS_PER_STEP, AnswerTiming, SampleClock, SettleGate
+from crane_sim.sim_node import CATCH_UP_STEPS_PER_TICK, EVENT_LATENCY_S, RealtimePacer
 
 SETTLE_S = 0.25
 """After both directions matched, wait this long before the first sample (as lock-step)."""

@@ -1,10 +1,14 @@
 """The crane model of paper eqs. (1)-(3): analytic checks of the integrator and physics."""
 
 import math
+import re
+from dataclasses import fields
 
 import pytest
 
 from crane_sim.model import (
+    PARAM_RANGES,
+    PARAM_UNITS,
     REST,
     CraneParams,
     PlantState,
@@ -128,25 +132,37 @@ def test_a_kick_changes_only_the_swing_rate():
 @pytest.mark.parametrize(
     "field, value, reason",
     [
-        ("cable_length", 0.0, "cable_length must be > 0 m, got 0.0"),
-        ("cable_length", -0.2, "cable_length must be > 0 m, got -0.2"),
-        ("payload_mass", 0.0, "payload_mass must be > 0 kg"),
-        ("trolley_mass", -1.0, "trolley_mass must be > 0 kg"),
-        ("friction_epsilon", 0.0, "friction_epsilon must be > 0 m/s"),
-        ("friction_coulomb", -1.0, "friction_coulomb must be >= 0 N"),
+        ("cable_length", 0.0, "cable_length must be >= 0.05 and <= 20 m, got 0.0"),
+        ("cable_length", -0.2, "cable_length must be >= 0.05 and <= 20 m, got -0.2"),
+        ("payload_mass", 0.0, "payload_mass must be >= 0.01 and <= 1000 kg"),
+        ("trolley_mass", -1.0, "trolley_mass must be >= 0.1 and <= 1000 kg"),
+        ("trolley_mass", 1e-300, "trolley_mass must be >= 0.1 and <= 1000 kg, got 1e-300"),
+        ("trolley_mass", 1e300, "trolley_mass must be >= 0.1 and <= 1000 kg, got 1e+300"),
+        ("gravity", 1e-300, "gravity must be >= 0.1 and <= 30 m/s^2"),
+        ("friction_epsilon", 0.0, "friction_epsilon must be >= 0.001 and <= 10 m/s"),
+        ("friction_coulomb", -1.0, "friction_coulomb must be >= 0 and <= 1000 N"),
+        ("friction_k_rx", 1e6, "friction_k_rx must be >= -1000 and <= 1000 N s^2/m^2"),
         ("gravity", math.nan, "gravity must be finite"),
         ("payload_mass", "heavy", "payload_mass must be a number"),
     ],
 )
 def test_invalid_parameters_are_refused_with_a_reason(field, value, reason):
     assert reason in validate_params({field: value})
-    with pytest.raises(ValueError, match=reason.split(",")[0]):
+    with pytest.raises(ValueError, match=re.escape(reason.split(",")[0])):
         CraneParams().with_(**{field: value})
 
 
 def test_valid_parameters_pass():
     assert CraneParams().validate() == ""
     assert CraneParams().with_(payload_mass=2.05).payload_mass == 2.05
+
+
+def test_every_physical_parameter_has_a_range_in_its_unit_that_holds_the_testbed():
+    assert set(PARAM_RANGES) == set(PARAM_UNITS) == {f.name for f in fields(CraneParams)}
+    testbed = CraneParams()
+    for name, (lo, hi) in PARAM_RANGES.items():
+        assert lo < hi and lo <= getattr(testbed, name) <= hi, name
+        assert validate_params({name: lo}) == validate_params({name: hi}) == ""  # inclusive
 
 
 @pytest.mark.parametrize(

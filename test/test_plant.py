@@ -193,7 +193,9 @@ def test_live_parameter_changes_apply_from_the_next_step():
 
 def test_an_invalid_parameter_change_is_refused_and_the_old_value_kept():
     plant = Plant(P, DT, REST)
-    with pytest.raises(ValueError, match=re.escape("cable_length must be > 0 m, got 0.0")):
+    with pytest.raises(
+        ValueError, match=re.escape("cable_length must be >= 0.05 and <= 20 m, got 0.0")
+    ):
         plant.set_params(cable_length=0.0)
     assert plant.params.cable_length == 0.75
 
@@ -203,9 +205,9 @@ def test_an_invalid_parameter_change_is_refused_and_the_old_value_kept():
     [
         ({"dt": 0.0}, "dt must be a finite time > 0 s"),
         ({"dt": math.nan}, "dt must be a finite time > 0 s"),
-        ({"command_timeout": -0.1}, "command_timeout must be >= 0 s"),
+        ({"command_timeout": -0.1}, "command_timeout must be >= 0 and <= 10 s"),
         ({"initial": PlantState(0.0, 0.0, math.nan, 0.0)}, "initial_theta must be finite"),
-        ({"params": CraneParams(cable_length=0.0)}, "cable_length must be > 0 m"),
+        ({"params": CraneParams(cable_length=0.0)}, "cable_length must be >= 0.05 and <= 20 m"),
     ],
 )
 def test_the_plant_refuses_bad_construction_with_a_reason(kwargs, reason):
@@ -219,16 +221,23 @@ CURRENT = {"disturbance_start": 8.0, "disturbance_end": 9.0, "mode": "realtime"}
 @pytest.mark.parametrize(
     "proposed, reason",
     [
-        ({"cable_length": 0.0}, "cable_length must be > 0 m, got 0.0"),
-        ({"payload_mass": -1.0}, "payload_mass must be > 0 kg"),
-        ({"rate": 0.0}, "rate must be > 0 Hz"),
+        ({"cable_length": 0.0}, "cable_length must be >= 0.05 and <= 20 m, got 0.0"),
+        ({"payload_mass": -1.0}, "payload_mass must be >= 0.01 and <= 1000 kg"),
+        ({"rate": 0.0}, "rate must be >= 1 and <= 10000 Hz"),
+        ({"rate": 1e9}, "rate must be >= 1 and <= 10000 Hz"),
         ({"rate": math.inf}, "rate must be finite"),
         ({"mode": "fast"}, "mode must be one of realtime, lockstep, got 'fast'"),
-        ({"command_timeout": -1.0}, "command_timeout must be >= 0 s"),
-        ({"max_catch_up": -1.0}, "max_catch_up must be >= 0 s"),
+        ({"command_timeout": -1.0}, "command_timeout must be >= 0 and <= 10 s"),
+        ({"max_catch_up": -1.0}, "max_catch_up must be >= 0 and <= 10 s"),
         ({"initial_theta": math.nan}, "initial_theta must be finite [rad]"),
         ({"disturbance_force": math.inf}, "disturbance_force must be finite [N]"),
-        ({"disturbance_start": -1.0}, "disturbance_start must be >= 0 s"),
+        ({"disturbance_start": -1.0}, "disturbance_start must be >= 0 and <= 10000 s"),
+        ({"initial_x": 50.0}, "initial_x must be >= -10 and <= 10 m, got 50.0"),
+        ({"initial_theta": 4.0}, "initial_theta must be >= -3.14159 and <= 3.14159 rad"),
+        (
+            {"lockstep_min_subscribers": 101},
+            "lockstep_min_subscribers must be an integer >= 0 and <= 100",
+        ),
         ({"disturbance_end": 7.0}, "disturbance_end (7 s) must be >= disturbance_start (8 s)"),
         ({"disturbance_start": 20.0}, "disturbance_end (9 s) must be >= disturbance_start"),
         ({"kick_theta_dot": "big"}, "kick_theta_dot must be a number [rad/s]"),

@@ -28,10 +28,20 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
 from std_srvs.srv import Trigger
 
+from crane_control.controller_params import (
+    DEFAULT_LAW,
+    NODE_NAME,
+    PLANT_DESCRIPTIONS,
+    PLANT_PREFIX,
+    SETTINGS,
+    build_law,
+    plant_from,
+    validate_config,
+    validate_set,
+)
 from crane_control.laws import LAWS
 from crane_control.laws.base import ControlLaw, GainSpec
-from crane_control.loop import DEFAULT_MAX_FORCE, DEFAULT_MAX_GAP, ControlLoop
-from crane_control.loop import validate_loop_setting as _validate_loop_setting
+from crane_control.loop import ControlLoop
 from crane_msgs_py.convert import (
     CONTROLLER_STATE_HEADER,
     ControllerStateWriter,
@@ -53,18 +63,8 @@ from crane_msgs_py.topics import (
     JOINT_STATES,
     LAW_IDS,
 )
-from crane_sim.model import PARAM_UNITS, CraneParams, PlantState, validate_params
+from crane_sim.model import PARAM_RANGES, PARAM_UNITS, CraneParams, PlantState
 
-NODE_NAME = "crane_controller"
-DEFAULT_LAW = "apdsmc"
-"""The paper's controller; ``main_apdsmc`` pins it independently of this constant."""
-DEFAULT_TARGET = 0.6
-"""p_d of the paper's experiment [m]."""
-DEFAULT_STALE_TIMEOUT = 0.01
-"""No sample for this long [s] is reported as stale input (10 periods at 1 kHz)."""
-TARGET_LIMIT = 10.0
-"""|target_position| <= this [m]; the real bound is the rail, which the node cannot know."""
-STALE_TIMEOUT_MAX = 10.0
 DIAGNOSTICS_PERIOD = 1.0
 """[s] between the regular /diagnostics messages."""
 URGENT_DIAGNOSTICS_MIN_INTERVAL = 0.1
@@ -79,148 +79,23 @@ of 16 stops delivered it with no wait at all); Fast DDS acknowledges only at its
 heartbeat, usually later than this, so this is a bounded grace period for an asynchronous
 publication mode, kept short so the node stops well within 1 s."""
 
-PLANT_PREFIX = "plant."
-PLANT_DESCRIPTIONS = {
-    # field: (description, slider lo, slider hi); validity itself is validate_params'
-    "trolley_mass": ("nominal trolley mass m_x", 0.0, 1000.0),
-    "payload_mass": ("nominal payload mass m_p", 0.0, 1000.0),
-    "cable_length": ("nominal cable length l", 0.0, 20.0),
-    "gravity": ("gravitational acceleration g", 0.0, 20.0),
-    "friction_coulomb": ("nominal Coulomb friction level f0rx of eq. (3)", 0.0, 1000.0),
-    "friction_epsilon": ("velocity scale epsilon of the friction tanh, eq. (3)", 0.0, 10.0),
-    "friction_k_rx": ("quadratic friction coefficient k_rx of eq. (3)", -1000.0, 1000.0),
-}
 _NS_PER_S = 1_000_000_000
 
 
-# --- validation (pure: no node state) ----------------------------------------------------
-
-
-def _finite_number(name: str, value: object, unit: str) -> str:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        return f"{name} must be a number [{unit}], got {value!r}"
-    if not math.isfinite(value):
-        return f"{name} must be finite [{unit}], got {value!r}"
-    return ""
-
-
-def validate_one(name: str, value: object, laws: Mapping[str, type[ControlLaw]]) -> str:
-    """Reason ``value`` is unacceptable for the node parameter ``name`` on its own, or "".
-    Names the node does not own (``use_sim_time``, ...) are accepted."""
-    if name == "law":
-        if not isinstance(value, str) or value not in laws:
-            return f"unknown law {value!r}: choose one of {', '.join(sorted(laws))}"
-        return ""
-    if name == "target_position":
-        reason = _finite_number(name, value, "m")
-        if not reason and abs(value) > TARGET_LIMIT:
-            reason = f"target_position must be within +-{TARGET_LIMIT:g} m, got {value!r}"
-        return reason
-    if name in ("max_force", "max_gap"):
-        return _validate_loop_setting(name, value)
-    if name == "stale_timeout":
-        reason = _finite_number(name, value, "s")
-        if not reason and not 0.0 < value <= STALE_TIMEOUT_MAX:
-            reason = f"stale_timeout must be > 0 and <= {STALE_TIMEOUT_MAX:g} s, got {value!r}"
-        return reason
-    if name.startswith(PLANT_PREFIX):
-        field = name[len(PLANT_PREFIX) :]
-        reason = validate_params({field: value})
-        return f"plant.{reason}" if reason else ""
-    law_name, dot, gain = name.partition(".")
-    if dot and law_name in laws:
-        reason = laws[law_name].validate({gain: value})
-        return _qualify(law_name, gain, reason) if reason else ""
-    return ""
-
-
-def plant_from(values: Mapping[str, object]) -> CraneParams:
-    """The nominal plant from the ``plant.*`` values (ValueError with the reason if bad)."""
-    return CraneParams(**{f: float(values[PLANT_PREFIX + f]) for f in PARAM_UNITS}).checked()
-
-
-def gains_from(law: type[ControlLaw], values: Mapping[str, object]) -> dict[str, object]:
-    """The gains of ``law`` from its ``<law>.<gain>`` values."""
-    return {g.name: values[f"{law.name}.{g.name}"] for g in law.GAINS}
+# --- the law, with its record labels checked ------------------------------------------
 
 
 def make_law(cls: type[ControlLaw], values: Mapping[str, object]) -> ControlLaw:
-    """A new instance of ``cls`` with the current gains and nominal plant.
+    """A new instance of ``cls`` with the current gains and nominal plant, whose record
+    labels can name a controller_state record.
 
     Raises ValueError (or whatever the law raises) when it cannot run with them.
     """
-    plant = plant_from(values)
-    law = cls(gains_from(cls, values), plant)
-    law.set_plant(plant)  # model-based laws derive their terms from it (after the gains)
+    law = build_law(cls, values)
     reason = check_labels(CONTROLLER_STATE_HEADER + tuple(law.labels))
     if reason:
         raise ValueError(f"law '{cls.name}' record labels: {reason}")
     return law
-
-
-def _qualify(law_name: str, gain: str, reason: str) -> str:
-    """Prefix a law's reason with the parameter name (``apdsmc.k_p must be ...``)."""
-    if gain and reason.startswith(gain):
-        return f"{law_name}.{reason}"
-    return f"{law_name}: {reason}"
-
-
-def validate_config(values: Mapping[str, object], laws: Mapping[str, type[ControlLaw]]) -> str:
-    """Reason a complete configuration (every parameter of the node) cannot run, or "".
-
-    Checks every value on its own, each law's full gain set (the cross-gain conditions of
-    ``Law.validate``), and builds a trial instance of the active law from the values: a
-    model-based law that cannot be synthesised for the nominal plant is refused here.
-    """
-    for name, value in values.items():
-        reason = validate_one(name, value, laws)
-        if reason:
-            return reason
-    for law_name in sorted(laws):
-        reason = laws[law_name].validate(gains_from(laws[law_name], values))
-        if reason:
-            return _qualify(law_name, "", reason)
-    try:
-        make_law(laws[values["law"]], values)
-    except Exception as e:  # the law's own reason, whatever it raised
-        return f"law '{values['law']}' cannot run with these settings: {e}"
-    return ""
-
-
-def validate_set(
-    proposed: Mapping[str, object],
-    current: Mapping[str, object],
-    laws: Mapping[str, type[ControlLaw]],
-    complete: bool = True,
-) -> str:
-    """Reason a set of parameters, applied together to ``current``, is unacceptable, or "".
-
-    Every proposed name is checked on its own; then, when ``current`` is ``complete`` (the
-    node has declared everything), the merged configuration as a whole: each touched law's
-    full gain set, and, when the active law, its gains or the plant change, a trial instance
-    of the active law (see :func:`validate_config`). One bad value refuses the whole set,
-    so an atomic set applies all or nothing.
-    """
-    for name, value in proposed.items():
-        reason = validate_one(name, value, laws)
-        if reason:
-            return reason
-    if not complete:
-        return ""
-    merged = {**current, **proposed}
-    touched = {n.partition(".")[0] for n in proposed} & set(laws)
-    for law_name in sorted(touched):
-        reason = laws[law_name].validate(gains_from(laws[law_name], merged))
-        if reason:
-            return _qualify(law_name, "", reason)
-    active = merged["law"]
-    plant_touched = any(n.startswith(PLANT_PREFIX) for n in proposed)
-    if "law" in proposed or plant_touched or active in touched:
-        try:
-            make_law(laws[active], merged)
-        except Exception as e:  # the law's own reason, whatever it raised
-            return f"law '{active}' cannot run with these settings: {e}"
-    return ""
 
 
 # --- controller_state records, cheaply ---------------------------------------------------
@@ -438,43 +313,11 @@ class ControllerNode(Node):
     def _declare(self, default_law: str) -> None:
         d = self.params.declare
         d("law", default_law, string_descriptor("control law", tuple(sorted(self._laws))))
-        d(
-            "target_position",
-            DEFAULT_TARGET,
-            float_descriptor(
-                "target trolley position p_d; a new value starts a new move",
-                "m",
-                -TARGET_LIMIT,
-                TARGET_LIMIT,
-            ),
-        )
-        d(
-            "max_force",
-            DEFAULT_MAX_FORCE,
-            float_descriptor("force saturation |F| <= max_force, > 0", "N", 0.0, 1e5),
-        )
-        d(
-            "max_gap",
-            DEFAULT_MAX_GAP,
-            float_descriptor(
-                "longest sample gap still integrated; a longer one is skipped (dt = 0)",
-                "s",
-                0.0,
-                10.0,
-            ),
-        )
-        d(
-            "stale_timeout",
-            DEFAULT_STALE_TIMEOUT,
-            float_descriptor(
-                "no joint_states sample for this long is reported as stale input, > 0",
-                "s",
-                0.0,
-                STALE_TIMEOUT_MAX,
-            ),
-        )
+        for name, st in SETTINGS.items():
+            d(name, st.default, float_descriptor(st.description, st.unit, st.lo, st.hi))
         defaults = CraneParams()
-        for f, (desc, lo, hi) in PLANT_DESCRIPTIONS.items():
+        for f, desc in PLANT_DESCRIPTIONS.items():
+            lo, hi = PARAM_RANGES[f]
             d(
                 PLANT_PREFIX + f,
                 float(getattr(defaults, f)),
@@ -486,13 +329,16 @@ class ControllerNode(Node):
             cls = self._laws[name]
             for g in cls.GAINS:
                 d(f"{name}.{g.name}", _as_param_value(g.default), _gain_descriptor(cls, g))
+        self.params.refuse_unknown_overrides()
         # Each value was checked as it was declared; now the start configuration as a whole.
-        reason = validate_config(self._values, self._laws)
+        reason = validate_config(self._values, self._laws, make_law)
         if reason:
             raise StartupError(reason)
 
     def _validate(self, proposed: dict[str, object]) -> str:
-        return validate_set(proposed, self._values, self._laws, complete=self._ready)
+        return validate_set(
+            proposed, self._values, self._laws, complete=self._ready, make=make_law
+        )
 
     def _apply(self, accepted: dict[str, object]) -> None:
         self._values.update(accepted)

@@ -138,6 +138,22 @@ DRIVER_PARAMS: tuple[DriverParam, ...] = (
 PARAMS_BY_NAME = {p.name: p for p in DRIVER_PARAMS}
 CALIBRATION_PARAMS = frozenset(p.name for p in DRIVER_PARAMS if p.calibration)
 
+CONNECTION_PARAMS = (
+    "transport",
+    "serial_port",
+    "baud_rate",
+    "udp_host",
+    "udp_port",
+    "udp_local_port",
+    "realtime_priority",
+)
+"""The node's parameters for the link to the board (read-only; not the core's)."""
+
+
+def parameter_names() -> frozenset[str]:
+    """Every parameter the ``crane_driver`` node declares (beside rclpy's own)."""
+    return frozenset(PARAMS_BY_NAME) | frozenset(CONNECTION_PARAMS)
+
 
 def check_param(name: str, value: object) -> str:
     """Reason ``value`` is unacceptable for driver parameter ``name``, or ""."""

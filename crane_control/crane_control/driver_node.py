@@ -38,6 +38,7 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 from crane_control.driver_core import (
+    CONNECTION_PARAMS,
     DRIVER_PARAMS,
     DriverConfig,
     DriverCore,
@@ -92,16 +93,6 @@ HEARTBEAT_PERIOD = 0.05
 
 SHUTDOWN_REPEATS = 3
 """0 N + DISARM are sent this many times at shutdown (a lost datagram must not matter)."""
-
-CONNECTION_PARAMS = (
-    "transport",
-    "serial_port",
-    "baud_rate",
-    "udp_host",
-    "udp_port",
-    "udp_local_port",
-    "realtime_priority",
-)
 
 
 # --- transports -------------------------------------------------------------------------
@@ -237,6 +228,7 @@ class DriverNode(Node):
         values = {
             s.name: self.params.declare(s.name, s.default, _descriptor(s)) for s in DRIVER_PARAMS
         }
+        self.params.refuse_unknown_overrides()  # before the link to the board is opened
         config = DriverConfig(**values)  # type: ignore[arg-type]
         reason = config.validate()
         if reason:

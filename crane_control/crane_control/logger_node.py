@@ -166,6 +166,7 @@ class CraneLogger(Node):
             1.0,
             float_descriptor("period of the /diagnostics status", "s", 0.1, 60.0, True),
         )
+        p.refuse_unknown_overrides()  # before the run folder is created
         folder = str(p.get("output_dir")) or str(default_run_folder())
         try:
             self.log = RunLog(folder, CONTROLLER_STATE_HEADER, LAW_NAMES, float(p.get("duration")))

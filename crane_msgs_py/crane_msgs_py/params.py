@@ -5,11 +5,18 @@ unit, ``floating_point_range`` for sliders, ``read_only`` where a run-time chang
 sense); an on-set callback calls a pure validator over the *whole* proposed set (so an
 atomic set with one bad value applies none) and rejects with its reason, which rclpy then
 returns to ``ros2 param set``; a post-set callback applies accepted values.
+
+A name in ``--params-file`` or ``-p`` that the node does not declare is an error too, not
+an override rclpy keeps and ignores (:func:`unknown_overrides`): each node calls
+:meth:`LiveParameters.refuse_unknown_overrides` once it has declared everything, before it
+creates anything outside itself (a run folder, a serial link), and
+:func:`crane_msgs_py.runtime.run_nodes` checks every node it started once more.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+import contextlib
+from collections.abc import Callable, Iterator, Mapping, Sequence
 
 from rcl_interfaces.msg import (
     FloatingPointRange,
@@ -22,6 +29,7 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from crane_msgs_py.paramnames import unknown_parameter
 from crane_msgs_py.runtime import StartupError
 
 Validator = Callable[[dict[str, object]], str]
@@ -121,25 +129,96 @@ class LiveParameters:
         try:
             p = self._node.declare_parameter(name, default, descriptor)
         except (InvalidParameterValueException, InvalidParameterTypeException) as e:
-            raise StartupError(f"parameter '{name}': {e}") from e
+            # rclpy's range check comes before our validator; ours says it with the unit
+            given = overrides(self._node).get(name)
+            ours = self._reason({name: value_of(given)}) if given is not None else ""
+            raise StartupError(f"parameter '{name}': {ours or e}") from e
         return value_of(p)
 
     def declare_many(self, items: Mapping[str, tuple[object, ParameterDescriptor]]) -> None:
         for name, (default, desc) in items.items():
             self.declare(name, default, desc)
 
+    def refuse_unknown_overrides(self) -> None:
+        """Raise :class:`~crane_msgs_py.runtime.StartupError` naming every start value
+        (``--params-file``, ``-p``) the node has not declared, with the closest declared
+        name. Call it after the last declaration. While :func:`shared_start` is active
+        (several nodes in one process) the check waits for the caller, who knows the
+        other nodes (:func:`unknown_overrides` over all of them)."""
+        if _shared_starts:
+            return
+        errors = unknown_overrides([self._node])
+        if errors:
+            raise StartupError("; ".join(errors))
+
     def get(self, name: str) -> object:
         return value_of(self._node.get_parameter(name))
 
-    def _on_set(self, params: list[Parameter]) -> SetParametersResult:
-        proposed = {p.name: value_of(p) for p in params}
+    def _reason(self, proposed: dict[str, object]) -> str:
         try:
-            reason = self._validate(proposed)
+            return self._validate(proposed)
         except Exception as e:  # a validator bug must not crash the node: reject instead
-            reason = f"internal validation error: {e}"
+            return f"internal validation error: {e}"
+
+    def _on_set(self, params: list[Parameter]) -> SetParametersResult:
+        reason = self._reason({p.name: value_of(p) for p in params})
         if reason:
             return SetParametersResult(successful=False, reason=reason)
         return SetParametersResult(successful=True)
 
     def _post_set(self, params: list[Parameter]) -> None:
         self._apply({p.name: value_of(p) for p in params})
+
+
+def overrides(node: Node) -> dict[str, Parameter]:
+    """The start values rclpy holds for ``node`` from ``--params-file`` and ``-p`` (its own
+    section or prefix, ``/**`` and unprefixed ``-p``), declared or not. rclpy has no public
+    accessor; ``test_params_runtime`` pins this one."""
+    return dict(node._parameter_overrides)
+
+
+def declared(node: Node) -> frozenset[str]:
+    """The names ``node`` has declared (rclpy's own included)."""
+    return frozenset(node.list_parameters([], 0).names)
+
+
+_MISSING = object()
+_shared_starts: list[bool] = []
+
+
+@contextlib.contextmanager
+def shared_start(active: bool) -> Iterator[None]:
+    """While ``active``, nodes being built leave the unknown-override check to the caller
+    (:meth:`LiveParameters.refuse_unknown_overrides`): with several nodes in one process a
+    ``-p`` without node prefix reaches them all, and only one of them may declare it."""
+    if active:
+        _shared_starts.append(True)
+    try:
+        yield
+    finally:
+        if active:
+            _shared_starts.pop()
+
+
+def unknown_overrides(nodes: Sequence[Node]) -> list[str]:
+    """One error line per start value that its node does not declare, naming the closest
+    declared name (:func:`crane_msgs_py.paramnames.unknown_parameter`).
+
+    rclpy keeps such values silently, so a typo (``apdsmc.k_pp``, ``payload_mas``) would
+    run with the default. With several nodes in one process (the in-process bringup) a
+    value that reached every node alike (a ``/**`` section, a ``-p`` without node prefix)
+    is fine when one of them declares it: that is how one ``-p duration:=20.0`` sets the
+    logger there.
+    """
+    names = [declared(n) for n in nodes]
+    given = [{k: value_of(p) for k, p in overrides(n).items()} for n in nodes]
+    errors = []
+    for node, mine, values in zip(nodes, names, given, strict=True):
+        for name, value in values.items():
+            if name in mine:
+                continue
+            shared = len(nodes) > 1 and all(g.get(name, _MISSING) == value for g in given)
+            if shared and any(name in other for other in names):
+                continue
+            errors.append(unknown_parameter(name, node.get_name(), mine))
+    return errors

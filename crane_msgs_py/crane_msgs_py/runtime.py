@@ -199,6 +199,12 @@ def run_nodes(
     each callback as it comes. A stop request is noticed within about
     :data:`SPIN_TIMEOUT_S` either way.
 
+    A start value (``--params-file``, ``-p``) that its node does not declare is a
+    :class:`StartupError` naming the closest declared name
+    (:func:`crane_msgs_py.params.unknown_overrides`): raised by the node itself once it
+    has declared its parameters, or, with several nodes (where a ``-p`` without node
+    prefix reaches all of them and one declaring it is enough), here once all are built.
+
     Returns the process exit status: 0 after a signal, 2 after a :class:`StartupError`
     (its message printed to stderr).
     """
@@ -215,8 +221,14 @@ def run_nodes(
     nodes: list[Node] = []
     rc = 0
     try:
-        for f in factories:
-            nodes.append(f())
+        from crane_msgs_py.params import shared_start, unknown_overrides  # (imports us)
+
+        with shared_start(len(factories) > 1):
+            for f in factories:
+                nodes.append(f())
+        unknown = unknown_overrides(nodes)
+        if unknown:
+            raise StartupError("; ".join(unknown))
         ex = make_executor(executor)
         for n in nodes:
             ex.add_node(n)

@@ -50,20 +50,22 @@ class CraneParams:
     Attributes
     ----------
     trolley_mass : float
-        m_x [kg], > 0.
+        m_x [kg].
     payload_mass : float
-        m_p [kg], > 0.
+        m_p [kg].
     cable_length : float
-        l [m], > 0.
+        l [m].
     gravity : float
-        g [m/s^2], > 0.
+        g [m/s^2].
     friction_coulomb : float
-        f0rx [N], >= 0 (Coulomb level of eq. (3)).
+        f0rx [N] (Coulomb level of eq. (3)).
     friction_epsilon : float
-        epsilon [m/s], > 0 (velocity scale of the tanh in eq. (3)).
+        epsilon [m/s] (velocity scale of the tanh in eq. (3)).
     friction_k_rx : float
         k_rx [N s^2/m^2] (quadratic coefficient of eq. (3); the testbed's is -0.5, so
         the friction grows with speed).
+
+    Each must lie in its range of :data:`PARAM_RANGES` (:meth:`validate`).
     """
 
     trolley_mass: float = 7.0
@@ -100,28 +102,46 @@ PARAM_UNITS = {
     "friction_k_rx": "N s^2/m^2",
 }
 
-_POSITIVE = ("trolley_mass", "payload_mass", "cable_length", "gravity", "friction_epsilon")
-_NON_NEGATIVE = ("friction_coulomb",)
+PARAM_RANGES = {
+    # name: (lo, hi), both inclusive. Wide enough for any laboratory crane, narrow enough
+    # that the model and the laws' synthesis stay well conditioned: a mass of 1e-300 kg
+    # passes "> 0" but makes 1/m_x overflow and the LQR's Riccati solver fail.
+    "trolley_mass": (0.1, 1000.0),
+    "payload_mass": (0.01, 1000.0),
+    "cable_length": (0.05, 20.0),
+    "gravity": (0.1, 30.0),
+    "friction_coulomb": (0.0, 1000.0),
+    "friction_epsilon": (1e-3, 10.0),
+    "friction_k_rx": (-1000.0, 1000.0),
+}
+"""The accepted range of each physical parameter, in the unit of :data:`PARAM_UNITS`. The
+nodes declare the same ranges as their parameters' ``floating_point_range``."""
+
+
+def check_range(name: str, v: object, unit: str, lo: float, hi: float) -> str:
+    """Reason ``v`` is not a finite number in [lo, hi] (in ``unit``), or "". The one
+    wording of the suite's range errors (the simulator's settings use it too)."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return f"{name} must be a number [{unit}], got {v!r}"
+    if not math.isfinite(v):
+        return f"{name} must be finite [{unit}], got {v!r}"
+    if not lo <= v <= hi:
+        return f"{name} must be >= {lo:g} and <= {hi:g} {unit}, got {v!r}"
+    return ""
 
 
 def validate_params(values: dict[str, float]) -> str:
     """Check a (possibly partial) set of crane parameters by name.
 
-    Returns a reason a user can act on (``"cable_length must be > 0 m, got 0.0"``), or
-    "" when every given value is acceptable. Unknown names are reported too.
+    Returns a reason a user can act on (``"cable_length must be >= 0.05 and <= 20 m, got
+    0.0"``), or "" when every given value is acceptable. Unknown names are reported too.
     """
     for name, v in values.items():
         if name not in PARAM_UNITS:
             return f"unknown crane parameter '{name}'"
-        unit = PARAM_UNITS[name]
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            return f"{name} must be a number [{unit}], got {v!r}"
-        if not math.isfinite(v):
-            return f"{name} must be finite [{unit}], got {v!r}"
-        if name in _POSITIVE and not v > 0.0:
-            return f"{name} must be > 0 {unit}, got {v!r}"
-        if name in _NON_NEGATIVE and v < 0.0:
-            return f"{name} must be >= 0 {unit}, got {v!r}"
+        reason = check_range(name, v, PARAM_UNITS[name], *PARAM_RANGES[name])
+        if reason:
+            return reason
     return ""
 
 

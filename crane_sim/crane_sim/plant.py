@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 from crane_sim.model import (
     PARAM_UNITS,
@@ -25,6 +25,7 @@ from crane_sim.model import (
     CraneParams,
     PayloadPulse,
     PlantState,
+    check_range,
     kick,
     rk4_step,
     validate_params,
@@ -33,21 +34,94 @@ from crane_sim.model import (
 MODES = ("realtime", "lockstep")
 """Clock modes of the simulator node (parameter ``mode``)."""
 
-_FINITE = {
-    # name: (unit, lower bound or None, bound is inclusive)
-    "rate": ("Hz", 0.0, False),
-    "command_timeout": ("s", 0.0, True),
-    "max_catch_up": ("s", 0.0, True),
-    "initial_x": ("m", None, True),
-    "initial_x_dot": ("m/s", None, True),
-    "initial_theta": ("rad", None, True),
-    "initial_theta_dot": ("rad/s", None, True),
-    "disturbance_force": ("N", None, True),
-    "disturbance_start": ("s", 0.0, True),
-    "disturbance_end": ("s", 0.0, True),
-    "kick_theta_dot": ("rad/s", None, True),
-}
-_COUNTS = {"lockstep_steps": 0, "lockstep_min_subscribers": 0, "ticks_per_step": 1}
+DEFAULT_TICKS_PER_STEP = 2
+"""Realtime, spun by another executor than run_nodes' loop: pacing-timer ticks per step."""
+
+
+@dataclass(frozen=True, slots=True)
+class Setting:
+    """One simulator parameter beside the crane's physical ones: what the node declares
+    (type from ``default``: float, int or str; ``floating_point_range`` / ``integer_range``
+    from ``lo``, ``hi``) and what :func:`validate_settings` checks, from one table."""
+
+    name: str
+    default: float | int | str
+    unit: str
+    description: str
+    lo: float = 0.0  # inclusive bounds (numbers only)
+    hi: float = 0.0
+    read_only: bool = False
+    choices: tuple[str, ...] = ()  # strings only
+
+
+SETTINGS: tuple[Setting, ...] = (
+    Setting("initial_x", 0.0, "m", "initial trolley position x", -10.0, 10.0),
+    Setting("initial_x_dot", 0.0, "m/s", "initial trolley velocity", -10.0, 10.0),
+    Setting("initial_theta", 0.0, "rad", "initial swing angle", -math.pi, math.pi),
+    Setting("initial_theta_dot", 0.0, "rad/s", "initial swing rate", -20.0, 20.0),
+    Setting(
+        "rate", 1000.0, "Hz", "plant steps (and joint_states samples) per second", 1.0, 1e4,
+        read_only=True,
+    ),
+    Setting(
+        "mode", "realtime", "",
+        "clock: realtime steps on the wall clock; lockstep waits for each answer",
+        read_only=True, choices=MODES,
+    ),
+    Setting(
+        "command_timeout", 0.05, "s",
+        "apply 0 N when no force_command came for this long; 0 = never", 0.0, 10.0,
+    ),
+    Setting(
+        "ticks_per_step", DEFAULT_TICKS_PER_STEP, "ticks",
+        "realtime, only when another executor than run_nodes' loop spins the node: "
+        "pacing timer ticks per step (more: steps closer to their deadline, more CPU)",
+        1, 10, read_only=True,
+    ),
+    Setting(
+        "max_catch_up", 0.25, "s",
+        "realtime: longest backlog stepped after a pause, else resync", 0.0, 10.0,
+    ),
+    Setting(
+        "disturbance_force", 0.0, "N", "horizontal force on the payload during the window",
+        -100.0, 100.0,
+    ),
+    Setting(
+        "disturbance_start", 8.0, "s", "start of the disturbance, from start/reset", 0.0, 1e4
+    ),
+    Setting("disturbance_end", 9.0, "s", "end of the disturbance, from start/reset", 0.0, 1e4),
+    Setting("kick_theta_dot", 0.1, "rad/s", "swing rate added by ~/kick", -10.0, 10.0),
+    Setting(
+        "lockstep_steps", 0, "steps", "lockstep: exit after this many steps; 0 = no limit",
+        0, 2**31 - 1, read_only=True,
+    ),
+    Setting(
+        "lockstep_min_subscribers", 1, "subscribers",
+        "lockstep: joint_states subscribers to wait for", 0, 100, read_only=True,
+    ),
+)  # fmt: skip
+"""The simulator's settings; its physical parameters are :class:`CraneParams`' (ranges
+:data:`crane_sim.model.PARAM_RANGES`)."""
+
+SETTINGS_BY_NAME = {s.name: s for s in SETTINGS}
+
+
+def parameter_names() -> frozenset[str]:
+    """Every parameter the ``crane_sim`` node declares (beside rclpy's own)."""
+    return frozenset(PARAM_UNITS) | frozenset(SETTINGS_BY_NAME)
+
+
+def _check_setting(spec: Setting, v: object) -> str:
+    name = spec.name
+    if isinstance(spec.default, str):
+        if v not in spec.choices:
+            return f"{name} must be one of {', '.join(spec.choices)}, got {v!r}"
+        return ""
+    if isinstance(spec.default, int):
+        if isinstance(v, bool) or not isinstance(v, int) or not spec.lo <= v <= spec.hi:
+            return f"{name} must be an integer >= {spec.lo:g} and <= {spec.hi:g}, got {v!r}"
+        return ""
+    return check_range(name, v, spec.unit, spec.lo, spec.hi)
 
 
 def validate_settings(
@@ -56,26 +130,19 @@ def validate_settings(
     """Check proposed simulator settings by name; ``current`` holds the values in force.
 
     Returns a reason a user can act on, or "" when the proposal is acceptable. The crane's
-    physical parameters go through :func:`crane_sim.model.validate_params`; names this
-    function does not know (rclpy's ``use_sim_time``, say) are accepted.
+    physical parameters go through :func:`crane_sim.model.validate_params`, the others
+    through the ranges of :data:`SETTINGS`; names this function does not know (rclpy's
+    ``use_sim_time``, say) are accepted.
     """
     reason = validate_params({k: v for k, v in proposed.items() if k in PARAM_UNITS})
     if reason:
         return reason
     for name, v in proposed.items():
-        if name in _FINITE:
-            unit, lo, inclusive = _FINITE[name]
-            if isinstance(v, bool) or not isinstance(v, (int, float)):
-                return f"{name} must be a number [{unit}], got {v!r}"
-            if not math.isfinite(v):
-                return f"{name} must be finite [{unit}], got {v!r}"
-            if lo is not None and (v < lo or (v == lo and not inclusive)):
-                return f"{name} must be {'>=' if inclusive else '>'} {lo:g} {unit}, got {v!r}"
-        elif name in _COUNTS:
-            if isinstance(v, bool) or not isinstance(v, int) or v < _COUNTS[name]:
-                return f"{name} must be an integer >= {_COUNTS[name]}, got {v!r}"
-        elif name == "mode" and v not in MODES:
-            return f"mode must be one of {', '.join(MODES)}, got {v!r}"
+        spec = SETTINGS_BY_NAME.get(name)
+        if spec is not None:
+            reason = _check_setting(spec, v)
+            if reason:
+                return reason
     merged = {**(current or {}), **proposed}
     if "disturbance_start" in merged and "disturbance_end" in merged:
         start, end = merged["disturbance_start"], merged["disturbance_end"]

@@ -37,7 +37,6 @@ Modes (parameter ``mode``, read-only)
 from __future__ import annotations
 
 import json
-import math
 import time
 from collections.abc import Callable
 from dataclasses import fields
@@ -67,12 +66,13 @@ from crane_msgs_py.topics import (
     JOINT_STATES,
     LOCKSTEP_T0_NS,
 )
-from crane_sim.model import PARAM_UNITS, CraneParams, PayloadPulse, PlantState
+from crane_sim.model import PARAM_RANGES, PARAM_UNITS, CraneParams, PayloadPulse, PlantState
 from crane_sim.plant import (
-    MODES,
+    SETTINGS,
     AnswerTiming,
     Plant,
     SampleClock,
+    Setting,
     SettleGate,
     validate_settings,
 )
@@ -173,10 +173,6 @@ parameters, the diagnostics timer) may wait [s]; its commands do not go through 
 executor (:class:`crane_msgs_py.runtime.PolledSubscription`)."""
 
 
-DEFAULT_TICKS_PER_STEP = 2
-"""Realtime: default of ``ticks_per_step`` (the tick timer, used only when no
-:func:`crane_msgs_py.runtime.run_nodes` loop paces the node)."""
-
 LOCKSTEP_POLL_S = 0.01
 """How often lock-step mode checks for matched peers before its first state [s]."""
 
@@ -192,14 +188,26 @@ FINAL_ACK_TIMEOUT_S = 0.1
 """How long on_shutdown waits for subscribers to acknowledge the final sample [s]."""
 
 _CRANE_DESCRIPTIONS = {
-    "trolley_mass": ("trolley mass m_x", 0.0, 100.0),
-    "payload_mass": ("payload mass m_p (Case 1: 2.05)", 0.0, 100.0),
-    "cable_length": ("cable length l (Case 2: 0.6)", 0.0, 10.0),
-    "gravity": ("gravitational acceleration g", 0.0, 30.0),
-    "friction_coulomb": ("Coulomb friction level f0rx of eq. (3)", 0.0, 100.0),
-    "friction_epsilon": ("velocity scale eps of the tanh in eq. (3)", 0.0, 1.0),
-    "friction_k_rx": ("quadratic friction coefficient k_rx of eq. (3)", -10.0, 10.0),
+    "trolley_mass": "trolley mass m_x",
+    "payload_mass": "payload mass m_p (Case 1: 2.05)",
+    "cable_length": "cable length l (Case 2: 0.6)",
+    "gravity": "gravitational acceleration g",
+    "friction_coulomb": "Coulomb friction level f0rx of eq. (3)",
+    "friction_epsilon": "velocity scale eps of the tanh in eq. (3)",
+    "friction_k_rx": "quadratic friction coefficient k_rx of eq. (3)",
 }
+
+
+def _setting_descriptor(spec: Setting):
+    """The ROS descriptor of one row of :data:`crane_sim.plant.SETTINGS`."""
+    text = spec.description
+    if spec.name.startswith("initial_"):
+        text += "; used from the next reset"
+    if isinstance(spec.default, str):
+        return string_descriptor(text, spec.choices, read_only=spec.read_only)
+    if isinstance(spec.default, int):
+        return int_descriptor(text, spec.unit, int(spec.lo), int(spec.hi), spec.read_only)
+    return float_descriptor(text, spec.unit, spec.lo, spec.hi, spec.read_only)
 
 
 class CraneSimNode(Node):
@@ -299,97 +307,16 @@ class CraneSimNode(Node):
     def _declare_parameters(self) -> None:
         d = CraneParams()
         declare = self.params.declare
-        for name, (text, lo, hi) in _CRANE_DESCRIPTIONS.items():
+        for name, text in _CRANE_DESCRIPTIONS.items():
+            lo, hi = PARAM_RANGES[name]
             declare(
                 name,
                 float(getattr(d, name)),
                 float_descriptor(f"{text}; live", PARAM_UNITS[name], lo, hi),
             )
-        for name, text, unit, lo, hi in (
-            ("initial_x", "initial trolley position x", "m", -10.0, 10.0),
-            ("initial_x_dot", "initial trolley velocity", "m/s", -10.0, 10.0),
-            ("initial_theta", "initial swing angle", "rad", -math.pi, math.pi),
-            ("initial_theta_dot", "initial swing rate", "rad/s", -20.0, 20.0),
-        ):
-            declare(name, 0.0, float_descriptor(f"{text}; used from the next reset", unit, lo, hi))
-        declare(
-            "rate",
-            1000.0,
-            float_descriptor(
-                "plant steps (and joint_states samples) per second", "Hz", 1, 1e4, True
-            ),
-        )
-        declare(
-            "mode",
-            "realtime",
-            string_descriptor(
-                "clock: realtime steps on the wall clock; lockstep waits for each answer",
-                MODES,
-                read_only=True,
-            ),
-        )
-        declare(
-            "command_timeout",
-            0.05,
-            float_descriptor(
-                "apply 0 N when no force_command came for this long; 0 = never", "s", 0.0, 10.0
-            ),
-        )
-        declare(
-            "ticks_per_step",
-            DEFAULT_TICKS_PER_STEP,
-            int_descriptor(
-                "realtime, only when another executor than run_nodes' loop spins the node: "
-                "pacing timer ticks per step (more: steps closer to their deadline, more CPU)",
-                "ticks",
-                1,
-                10,
-                True,
-            ),
-        )
-        declare(
-            "max_catch_up",
-            0.25,
-            float_descriptor(
-                "realtime: longest backlog stepped after a pause, else resync", "s", 0.0, 10.0
-            ),
-        )
-        declare(
-            "disturbance_force",
-            0.0,
-            float_descriptor(
-                "horizontal force on the payload during the window", "N", -100.0, 100.0
-            ),
-        )
-        declare(
-            "disturbance_start",
-            8.0,
-            float_descriptor("start of the disturbance, from start/reset", "s", 0.0, 1e4),
-        )
-        declare(
-            "disturbance_end",
-            9.0,
-            float_descriptor("end of the disturbance, from start/reset", "s", 0.0, 1e4),
-        )
-        declare(
-            "kick_theta_dot",
-            0.1,
-            float_descriptor("swing rate added by ~/kick", "rad/s", -10.0, 10.0),
-        )
-        declare(
-            "lockstep_steps",
-            0,
-            int_descriptor(
-                "lockstep: exit after this many steps; 0 = no limit", "steps", 0, 2**31 - 1, True
-            ),
-        )
-        declare(
-            "lockstep_min_subscribers",
-            1,
-            int_descriptor(
-                "lockstep: joint_states subscribers to wait for", "subscribers", 0, 100, True
-            ),
-        )
+        for spec in SETTINGS:
+            declare(spec.name, spec.default, _setting_descriptor(spec))
+        self.params.refuse_unknown_overrides()
 
     def _validate(self, proposed: dict[str, object]) -> str:
         return validate_settings(proposed, self._values)

@@ -57,6 +57,11 @@ def care_gains(A, B, Q, R) -> tuple[np.ndarray, np.ndarray]:
     K = np.linalg.solve(R, B.T @ X)
     if not np.all(np.isfinite(K)):
         raise ValueError("the Riccati equation gave non-finite gains")
+    # An ill-conditioned problem can come back "solved" with a wrong X: the gains must
+    # make the closed loop stable, which is the point of the stabilising solution.
+    worst = float(np.max(np.linalg.eigvals(A - B @ K).real))
+    if not worst < 0.0:
+        raise ValueError(f"the gains do not stabilise the model (eigenvalue real part {worst:g})")
     return K, X
 
 
@@ -95,8 +100,11 @@ class LQRLaw(CachedLaw):
        the linearised nominal model (:func:`lqr_gains`, the continuous Riccati equation)
        with ``Q = diag(q_x, q_xdot, q_theta, q_thetadot)`` and ``R = r``; recomputed
        whenever a gain or the nominal plant changes (never per step). ``q_x >= 1e-6`` and
-       ``r >= 1e-6`` keep the Riccati equation solvable and well conditioned (x observes
-       every mode of the linearised crane).
+       ``r >= 1e-6`` keep the Riccati equation solvable (x observes every mode of the
+       linearised crane); weights far apart (``q`` near 1e8 with ``r`` near 1e-6) can still
+       defeat the solver, and then the synthesis raises ValueError
+       ``lqr synthesis failed for these weights/plant (...): <why>``, which the node
+       returns as the refusal of the set, the old gains kept.
        The gains in use are :attr:`effective_gains`. With ``synthesize = 0`` the
        q/r gains are ignored.
     3. **Stateless**: ``set_target`` only changes p_d (the force steps by
@@ -146,9 +154,17 @@ class LQRLaw(CachedLaw):
     def _cache(self) -> None:
         g = self.gains
         if g["synthesize"] == 1.0:
-            self._k = lqr_gains(
-                self.plant, [g["q_x"], g["q_xdot"], g["q_theta"], g["q_thetadot"]], g["r"]
-            )
+            q = [g["q_x"], g["q_xdot"], g["q_theta"], g["q_thetadot"]]
+            try:
+                self._k = lqr_gains(self.plant, q, g["r"])
+            except (ValueError, ArithmeticError, np.linalg.LinAlgError) as e:
+                p = self.plant
+                raise ValueError(
+                    "lqr synthesis failed for these weights/plant "
+                    f"(q_x {q[0]:g}, q_xdot {q[1]:g}, q_theta {q[2]:g}, q_thetadot {q[3]:g}, "
+                    f"r {g['r']:g}; m_x {p.trolley_mass:g} kg, m_p {p.payload_mass:g} kg, "
+                    f"l {p.cable_length:g} m, g {p.gravity:g} m/s^2): {e}"
+                ) from e
         else:
             self._k = (g["k1"], g["k2"], g["k3"], g["k4"])
 

@@ -1,0 +1,167 @@
+"""Check ROS parameter files before a run: every node and parameter name must exist (pure).
+
+rcl applies a ``--params-file`` section only to the node it names and rclpy keeps a value
+for a name the node does not declare without a word, so a typo (``crane_controler:``,
+``payload_mas:``, ``apdsmc.k_pp:``) would run with the defaults. The nodes refuse an
+unknown name of their own at start (``LiveParameters.refuse_unknown_overrides`` in
+:mod:`crane_msgs_py.params`); a misspelt node name reaches no node at all, so only a look
+at the files before the run finds it. That is :func:`check_files`::
+
+    python -m crane_control.paramfiles params/testbed.yaml my.yaml   # exit 2 + one line each
+
+Each node's names come from the table it declares from
+(:func:`crane_control.controller_params.parameter_names`,
+:func:`crane_sim.plant.parameter_names`, :func:`crane_control.driver_core.parameter_names`);
+the logger declares its few parameters inline, so they are listed here
+(:data:`LOGGER_PARAMETERS`). ``test_paramfiles`` holds every list equal to what the live
+node declares.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+
+import yaml
+
+from crane_control import controller_params, driver_core
+from crane_msgs_py.paramnames import RCLPY_PARAMETERS, suggestion, unknown_parameter
+from crane_sim import plant
+
+LOGGER_PARAMETERS = frozenset(
+    {
+        "output_dir",
+        "flush_period",
+        "fsync_period",
+        "duration",
+        "snapshot_nodes",
+        "snapshot_timeout",
+        "diagnostics_period",
+    }
+)
+"""What ``crane_logger`` declares (crane_control.logger_node.CraneLogger)."""
+
+WILDCARD = "/**"
+
+
+def node_parameters() -> dict[str, frozenset[str]]:
+    """{node name: every parameter name it declares, rclpy's own included}."""
+    own = {
+        controller_params.NODE_NAME: controller_params.parameter_names(),
+        "crane_sim": plant.parameter_names(),
+        "crane_logger": LOGGER_PARAMETERS,
+        "crane_driver": driver_core.parameter_names(),
+    }
+    return {node: names | RCLPY_PARAMETERS for node, names in own.items()}
+
+
+def _flatten(d: Mapping, prefix: str = "") -> Iterable[str]:
+    """Parameter names of a ``ros__parameters`` mapping (nested keys joined by '.')."""
+    for k, v in d.items():
+        if isinstance(v, Mapping):
+            yield from _flatten(v, f"{prefix}{k}.")
+        else:
+            yield f"{prefix}{k}"
+
+
+def _node_of(key: object) -> str:
+    """The node a top-level key addresses: ``name``, ``/name``, ``/**/name``; ``/**`` for
+    every node; the key itself (unknown) otherwise."""
+    k = str(key)
+    if k in ("/**", "**"):
+        return WILDCARD
+    for head in ("/**/", "**/", "/"):
+        if k.startswith(head):
+            return k[len(head) :]
+    return k
+
+
+def check_document(doc: object, where: str, nodes: Mapping[str, frozenset[str]]) -> list[str]:
+    """Errors of one loaded parameter file (``where`` names it in each line)."""
+    if not isinstance(doc, Mapping) or not doc:
+        return [f"{where}: not a parameter file: expected 'node_name: ros__parameters: ...'"]
+    errors = []
+    for key, body in doc.items():
+        node = _node_of(key)
+        if node != WILDCARD and node not in nodes:
+            errors.append(
+                f"{where}: unknown node '{key}'{suggestion(node, nodes)}; the suite's nodes: "
+                f"{', '.join(nodes)}, or {WILDCARD} for all"
+            )
+            continue
+        if not isinstance(body, Mapping) or list(body) != ["ros__parameters"]:
+            got = list(body) if isinstance(body, Mapping) else type(body).__name__
+            errors.append(f"{where}: {key}: expected only 'ros__parameters' under it, got {got}")
+            continue
+        params = body["ros__parameters"]
+        if not isinstance(params, Mapping):
+            errors.append(f"{where}: {key}: ros__parameters must map names to values")
+            continue
+        for name in _flatten(params):
+            errors.extend(_check_name(name, node, nodes, where))
+    return errors
+
+
+def _check_name(name: str, node: str, nodes: Mapping[str, frozenset[str]], where: str):
+    if node != WILDCARD:
+        if name not in nodes[node]:
+            yield f"{where}: {unknown_parameter(name, node, nodes[node])}"
+        return
+    # /** reaches every node of a run: a name one of them does not declare stops it
+    missing = [n for n, names in nodes.items() if name not in names]
+    if missing:
+        owners = [n for n, names in nodes.items() if name in names]
+        hint = (
+            f"; put it under {' and '.join(owners)}"
+            if owners
+            else suggestion(name, set().union(*nodes.values()))
+        )
+        yield (
+            f"{where}: parameter '{name}' under {WILDCARD} is not declared by "
+            f"{', '.join(missing)}{hint}"
+        )
+
+
+def check_files(paths: Sequence[str | Path]) -> list[str]:
+    """One-line errors for the parameter files ``paths`` (unreadable or malformed files,
+    unknown node names, unknown parameter names with the closest valid one); [] if all
+    are fine."""
+    nodes = node_parameters()
+    errors: list[str] = []
+    for p in paths:
+        try:
+            text = Path(p).read_text()
+        except (OSError, UnicodeDecodeError) as e:
+            errors.append(f"{p}: cannot read: {getattr(e, 'strerror', None) or e}")
+            continue
+        try:
+            doc = yaml.safe_load(text)
+        except yaml.YAMLError as e:
+            mark = getattr(e, "problem_mark", None)
+            at = f" (line {mark.line + 1})" if mark is not None else ""
+            problem = getattr(e, "problem", None) or str(e).splitlines()[0]
+            errors.append(f"{p}: not valid YAML{at}: {problem}")
+            continue
+        errors.extend(check_document(doc, str(p), nodes))
+    return errors
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m crane_control.paramfiles FILE...``: 0 when every file is fine, else
+    2 with one line per error on stderr."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    if not args or any(a in ("-h", "--help") for a in args):
+        print("usage: python -m crane_control.paramfiles FILE...", file=sys.stderr)
+        return 0 if args else 2
+    errors = check_files(args)
+    for e in errors:
+        print(f"error: {e}", file=sys.stderr)
+    if errors:
+        return 2
+    print(f"ok: {len(args)} parameter file(s), every node and parameter name known")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
