@@ -13,7 +13,9 @@ crane_sim:
     friction_k_rx: -0.5      # k_rx [N s^2/m^2], eq. (3)
 crane_controller:
   ros__parameters:
-    target_position: 0.6     # p_d [m]
+    target_position: 0.6     # p_d [m], within the rail:
+    travel_min: -0.05        # [m] as the driver's software travel limits
+    travel_max: 1.05         # [m]
     plant:
       trolley_mass: 7.0
       payload_mass: 1.025

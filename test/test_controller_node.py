@@ -427,6 +427,40 @@ def test_a_new_target_position_moves_the_trolley_there(make_harness):
     assert controller_state_to_dict(h.records[-1])["target_m"] == 0.4
 
 
+@needs_apdsmc
+def test_a_target_off_the_rail_is_refused_and_rail_and_target_move_together(make_harness):
+    h = make_harness()
+    s, forces = h.closed_loop(REST, 0, 100)
+    (res,) = h.set(double("target_position", 9.0))
+    assert not res.successful and "within the travel limits [-0.05, 1.05] m" in res.reason
+    (res,) = h.set(double("travel_max", 0.5))  # would exclude the current target 0.6 m
+    assert not res.successful and "move the target first" in res.reason, res.reason
+    assert h.get("target_position", "travel_max") == [0.6, 1.05]
+    s, more = h.closed_loop(s, 100, 101)
+    assert_same(forces + more, list(reference("apdsmc", 101).force), "nothing applied")
+    both = h.set_atomically(double("travel_max", 0.5), double("target_position", 0.4))
+    assert both.successful, both.reason
+    assert h.get("target_position", "travel_max") == [0.4, 0.5]
+    _, last = h.closed_loop(s, 101, 102)
+
+    def change(k, loop):
+        if k == 101:
+            loop.set_target(0.4)
+
+    ref = reference("apdsmc", 102, before_step=change)
+    assert_same(forces + more + last, list(ref.force), "the new target applies")
+
+
+def test_an_undeclared_start_parameter_is_refused_naming_the_closest(ros_context):
+    from crane_msgs_py.runtime import StartupError
+
+    with pytest.raises(StartupError) as e:
+        ControllerNode(context=ros_context, parameter_overrides=[double("apdsmc.k_pp", 40.0)])
+    assert str(e.value) == (
+        "unknown parameter 'apdsmc.k_pp' for crane_controller (did you mean 'apdsmc.k_p'?)"
+    )
+
+
 def test_an_unknown_law_is_rejected_with_the_valid_names(make_harness):
     h = make_harness(default_law="pd")
     (res,) = h.set(Parameter("law", Parameter.Type.STRING, "magic"))
@@ -440,16 +474,16 @@ def test_an_unknown_law_is_rejected_with_the_valid_names(make_harness):
     "bad_param, words",
     [
         (double("apdsmc.k_s", -1.0), "k_s"),  # refused by the descriptor's range
-        (double("plant.cable_length", 0.0), "cable_length"),  # refused by our validator
+        (double("target_position", 9.0), "travel limits"),  # refused by our validator
     ],
     ids=["range", "validator"],
 )
 def test_an_atomic_set_with_one_bad_value_applies_none(make_harness, bad_param, words):
     h = make_harness()
     s, forces = h.closed_loop(REST, 0, 200)
-    bad = h.set_atomically(double("target_position", 0.3), double("apdsmc.k_d", 8.0), bad_param)
+    bad = h.set_atomically(double("travel_max", 0.9), double("apdsmc.k_d", 8.0), bad_param)
     assert not bad.successful and words in bad.reason, bad.reason
-    assert h.get("target_position", "apdsmc.k_d", "apdsmc.k_s") == [0.6, 6.0, 10.0]
+    assert h.get("travel_max", "apdsmc.k_d", "apdsmc.k_s") == [1.05, 6.0, 10.0]
     s, more = h.closed_loop(s, 200, 201)
     assert_same(forces + more, list(reference("apdsmc", 201).force), "nothing applied")
     # the same set without the bad value applies all of it, at once
@@ -475,8 +509,11 @@ def test_an_atomic_set_with_one_bad_value_applies_none(make_harness, bad_param, 
         (double("apdsmc.k_p", math.nan), "k_p"),
         (double("apdsmc.k_d", math.inf), "k_d"),
         (double("apdsmc.gamma", -1.0), "gamma"),
-        (double("plant.cable_length", 0.0), "cable_length must be > 0 m"),
+        (double("plant.cable_length", 0.0), "plant.cable_length"),
         (double("plant.trolley_mass", -7.0), "trolley_mass"),
+        (double("plant.trolley_mass", 1e-300), "plant.trolley_mass out of range"),
+        (double("target_position", 9.0), "within the travel limits [-0.05, 1.05] m"),
+        (double("travel_max", 0.5), "would leave target_position 0.6 m outside"),
         (double("max_force", 0.0), "max_force must be > 0"),
         (double("stale_timeout", 0.0), "stale_timeout must be > 0"),
         (double("target_position", math.nan), "target_position"),
@@ -795,7 +832,7 @@ def test_diagnostics_report_rate_counts_and_state_at_about_1_hz(make_harness):
 def test_a_bad_start_value_is_a_clear_error(ros_context):
     from crane_msgs_py.runtime import StartupError
 
-    with pytest.raises(StartupError, match="cable_length must be > 0"):
+    with pytest.raises(StartupError, match=r"cable_length must be >= 0\.05 and <= 20 m, got 0\.0"):
         ControllerNode(
             default_law="pd",
             context=ros_context,
@@ -903,4 +940,4 @@ def test_the_controller_executable_takes_its_law_from_the_parameter(start_node, 
 def test_a_bad_start_parameter_exits_2_with_the_reason(start_node):
     proc = start_node("crane_control", "controller", "-p", "plant.cable_length:=0.0")
     assert proc.wait(START_TIMEOUT) == 2
-    assert "cable_length must be > 0 m" in proc.output()
+    assert "cable_length must be >= 0.05 and <= 20 m, got 0.0" in proc.output()

@@ -8,7 +8,9 @@ from pathlib import Path
 import pytest
 import yaml
 
+from crane_control.driver_core import DriverConfig
 from crane_control.laws import LAWS
+from crane_control.paramfiles import check_files
 from crane_sim.model import PARAM_UNITS, CraneParams, case3_disturbance, validate_params
 from crane_sim.plant import validate_settings
 
@@ -146,8 +148,14 @@ def test_testbed_file_is_the_papers_testbed_for_the_simulator_and_the_controller
     assert sim == TESTBED
     assert set(TESTBED) == set(PARAM_UNITS)
     assert {k[len("plant.") :]: v for k, v in ctl.items() if k.startswith("plant.")} == TESTBED
-    assert set(ctl) == {f"plant.{k}" for k in TESTBED} | {"target_position"}
+    assert set(ctl) == {f"plant.{k}" for k in TESTBED} | {
+        "target_position",
+        "travel_min",
+        "travel_max",
+    }
     assert ctl["target_position"] == 0.6
+    driver = DriverConfig()  # the rail the driver protects
+    assert (ctl["travel_min"], ctl["travel_max"]) == (driver.travel_min, driver.travel_max)
     assert CraneParams(**sim) == CraneParams()  # the model's defaults agree
     assert validate_params(sim) == ""
     assert validate_settings(sim) == ""
@@ -180,6 +188,11 @@ def test_case3_is_the_1_degree_push_of_the_model_from_8_to_9_s():
     )
     assert (sim["disturbance_start"], sim["disturbance_end"]) == (d.start, d.end) == (8.0, 9.0)
     assert validate_settings(sim) == ""
+
+
+@pytest.mark.parametrize("name", FILES)
+def test_every_node_and_parameter_name_in_the_file_is_one_a_node_declares(name):
+    assert check_files([PARAMS / name]) == []
 
 
 def test_the_params_files_are_installed_with_crane_control():

@@ -258,7 +258,7 @@ def test_cable_length_zero_is_refused_with_a_reason_and_payload_mass_is_live(sta
 
     res = call(client.set_parameters([Parameter("cable_length", value=0.0)])).results[0]
     assert not res.successful
-    assert "cable_length must be > 0 m, got 0.0" in res.reason
+    assert "cable_length out of range" in res.reason  # rclpy's check of the declared range
     assert get("cable_length") == 0.75
 
     res = call(client.set_parameters([Parameter("payload_mass", value=2.05)])).results[0]
@@ -277,7 +277,7 @@ def test_cable_length_zero_is_refused_with_a_reason_and_payload_mass_is_live(sta
 def test_a_bad_start_parameter_stops_the_node_with_the_reason(start_node):
     proc = start_node("crane_sim", "sim", "-p", "cable_length:=0.0")
     assert proc.wait(START_TIMEOUT) == 2
-    assert "cable_length must be > 0 m, got 0.0" in proc.output()
+    assert "cable_length must be >= 0.05 and <= 20 m, got 0.0" in proc.output()
 
 
 def test_sigint_applies_zero_force_and_publishes_a_final_state(start_node, probe):

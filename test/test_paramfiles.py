@@ -1,0 +1,140 @@
+"""crane_control.paramfiles without ROS: a typo'd node or parameter name in a parameter file
+is found before a run, with the closest valid name; the command line exits 2."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from crane_control.paramfiles import WILDCARD, check_files, main, node_parameters
+from crane_msgs_py.paramnames import RCLPY_PARAMETERS, closest_name, unknown_parameter
+
+from helpers import ROOT
+
+
+def write(tmp_path, text: str, name: str = "p.yaml"):
+    f = tmp_path / name
+    f.write_text(text)
+    return f
+
+
+# --- the three typos of the issue -----------------------------------------------------------
+
+
+def test_a_misspelt_gain_is_found_with_the_closest_gain(tmp_path):
+    f = write(tmp_path, "crane_controller:\n  ros__parameters:\n    apdsmc:\n      k_pp: 40.0\n")
+    assert check_files([f]) == [
+        f"{f}: unknown parameter 'apdsmc.k_pp' for crane_controller (did you mean 'apdsmc.k_p'?)"
+    ]
+
+
+def test_a_misspelt_simulator_parameter_is_found_with_the_closest_name(tmp_path):
+    f = write(tmp_path, "crane_sim:\n  ros__parameters:\n    payload_mas: 3.0\n")
+    assert check_files([f]) == [
+        f"{f}: unknown parameter 'payload_mas' for crane_sim (did you mean 'payload_mass'?)"
+    ]
+
+
+def test_a_misspelt_node_name_is_found_with_the_closest_node(tmp_path):
+    f = write(tmp_path, "crane_controler:\n  ros__parameters:\n    target_position: 0.5\n")
+    (err,) = check_files([f])
+    assert err.startswith(
+        f"{f}: unknown node 'crane_controler' (did you mean 'crane_controller'?)"
+    )
+    assert "crane_sim" in err and WILDCARD in err
+
+
+# --- what is accepted ---------------------------------------------------------------------
+
+
+def test_every_suite_node_and_rclpys_own_parameters_are_accepted(tmp_path):
+    f = write(
+        tmp_path,
+        "/crane_sim:\n  ros__parameters:\n    use_sim_time: false\n    rate: 500.0\n"
+        "/**/crane_logger:\n  ros__parameters:\n    duration: 5.0\n"
+        "crane_driver:\n  ros__parameters:\n    transport: udp\n    max_force: 20.0\n"
+        "crane_controller:\n  ros__parameters:\n    travel_max: 0.9\n"
+        "    lqr: {q_x: 10.0}\n    plant: {trolley_mass: 7.0}\n"
+        f"{WILDCARD}:\n  ros__parameters:\n    use_sim_time: true\n",
+    )
+    assert check_files([f]) == []
+
+
+def test_a_wildcard_section_must_hold_names_every_node_declares(tmp_path):
+    f = write(tmp_path, f"{WILDCARD}:\n  ros__parameters:\n    duration: 5.0\n    dt: 1.0\n")
+    errs = check_files([f])
+    assert errs[0] == (
+        f"{f}: parameter 'duration' under /** is not declared by crane_controller, "
+        "crane_sim, crane_driver; put it under crane_logger"
+    )
+    assert errs[1].startswith(f"{f}: parameter 'dt' under /** is not declared by ")
+    assert len(errs) == 2
+
+
+# --- malformed files: one line each, never a traceback -------------------------------------
+
+
+@pytest.mark.parametrize(
+    "text, words",
+    [
+        ("a: [1, 2\n", "not valid YAML (line 2)"),
+        ("", "not a parameter file"),
+        ("- 1\n- 2\n", "not a parameter file"),
+        ("crane_sim:\n  rate: 500.0\n", "expected only 'ros__parameters' under it"),
+        ("crane_sim:\n  ros__parameters: 3\n", "ros__parameters must map names to values"),
+    ],
+)
+def test_a_malformed_file_is_one_error_line(tmp_path, text, words):
+    f = write(tmp_path, text)
+    (err,) = check_files([f])
+    assert err.startswith(f"{f}: ") and words in err and "\n" not in err, err
+
+
+def test_an_unreadable_file_is_one_error_line(tmp_path):
+    (err,) = check_files([tmp_path / "missing.yaml"])
+    assert err == f"{tmp_path / 'missing.yaml'}: cannot read: No such file or directory"
+
+
+# --- the command line ------------------------------------------------------------------------
+
+
+def test_the_command_line_exits_2_with_the_errors_and_0_for_the_suites_files(tmp_path, capsys):
+    bad = write(tmp_path, "crane_sim:\n  ros__parameters:\n    payload_mas: 3.0\n")
+    assert main([str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert err == (
+        f"error: {bad}: unknown parameter 'payload_mas' for crane_sim "
+        "(did you mean 'payload_mass'?)\n"
+    )
+    assert main([str(p) for p in sorted((ROOT / "params").glob("*.yaml"))]) == 0
+    assert main([]) == 2
+
+
+def test_python_m_paramfiles_is_the_same_command(tmp_path):
+    bad = write(tmp_path, "crane_controler:\n  ros__parameters:\n    law: pd\n")
+    r = subprocess.run(
+        [sys.executable, "-m", "crane_control.paramfiles", str(bad)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode == 2, r.stderr
+    assert "unknown node 'crane_controler' (did you mean 'crane_controller'?)" in r.stderr
+    assert "Traceback" not in r.stderr
+
+
+# --- the names --------------------------------------------------------------------------------
+
+
+def test_the_closest_name_is_difflibs_and_none_when_nothing_is_close():
+    names = {"apdsmc.k_p", "apdsmc.k_d", "ecc.k_p"}
+    assert closest_name("apdsmc.k_pp", names) == "apdsmc.k_p"
+    assert closest_name("zzz", names) == ""
+    assert unknown_parameter("zzz", "crane_sim", names) == "unknown parameter 'zzz' for crane_sim"
+
+
+def test_every_node_accepts_rclpys_own_parameters():
+    for node, names in node_parameters().items():
+        assert names >= RCLPY_PARAMETERS, node

@@ -1,0 +1,169 @@
+"""Unknown start parameters on live nodes: each node refuses the names it does not declare,
+the in-process bringup still takes a -p without node prefix, and the pure name lists of
+crane_control.paramfiles are what the nodes really declare."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from crane_control.controller_node import ControllerNode
+from crane_control.driver_node import DriverNode
+from crane_control.logger_node import CraneLogger
+from crane_control.paramfiles import node_parameters
+from crane_msgs_py.paramnames import RCLPY_PARAMETERS
+from crane_msgs_py.params import declared, overrides, shared_start, unknown_overrides
+from crane_msgs_py.runtime import StartupError
+from crane_sim.sim_node import CraneSimNode
+
+pytestmark = [pytest.mark.ros, pytest.mark.timeout(120)]
+
+START_TIMEOUT = 30.0  # [s] a node process starting on a loaded machine
+
+
+@pytest.fixture
+def context_with_args():
+    """An rclpy context initialised with the given command line, shut down afterwards."""
+    made: list[Context] = []
+
+    def _make(*ros_args: str) -> Context:
+        ctx = Context()
+        rclpy.init(args=["test", "--ros-args", *ros_args] if ros_args else None, context=ctx)
+        made.append(ctx)
+        return ctx
+
+    yield _make
+    for ctx in made:
+        ctx.try_shutdown()
+
+
+def test_rclpy_declares_exactly_the_builtins_the_pure_checker_knows(ros_context):
+    n = Node("bare_node_for_builtins", context=ros_context)
+    try:
+        assert declared(n) == RCLPY_PARAMETERS
+    finally:
+        n.destroy_node()
+
+
+def test_overrides_hold_the_nodes_own_wildcard_and_unprefixed_values(context_with_args):
+    ctx = context_with_args("-p", "a:=1.0", "-p", "one:b:=2.0", "-p", "other:c:=3.0")
+    n = Node("one", context=ctx)
+    try:
+        assert {k: p.value for k, p in overrides(n).items()} == {"a": 1.0, "b": 2.0}
+    finally:
+        n.destroy_node()
+
+
+def test_a_prefixed_typo_is_refused_and_a_shared_unprefixed_value_accepted(context_with_args):
+    ctx = context_with_args("-p", "duration:=2.0", "-p", "two:modee:=x")
+    one = Node("one", context=ctx)
+    two = Node("two", context=ctx)
+    try:
+        one.declare_parameter("duration", 0.0)
+        two.declare_parameter("mode", "")
+        # alone, each node refuses what it does not declare
+        assert unknown_overrides([two]) == [
+            "unknown parameter 'duration' for two",
+            "unknown parameter 'modee' for two (did you mean 'mode'?)",
+        ]
+        # together, the unprefixed value that reached both is the other node's
+        assert unknown_overrides([one, two]) == [
+            "unknown parameter 'modee' for two (did you mean 'mode'?)"
+        ]
+    finally:
+        one.destroy_node()
+        two.destroy_node()
+
+
+def test_each_suite_node_refuses_an_undeclared_start_value_with_the_closest_name(
+    context_with_args, tmp_path
+):
+    ctx = context_with_args(
+        "-p", "crane_sim:payload_mas:=3.0", "-p", "crane_logger:durration:=1.0"
+    )
+    with pytest.raises(StartupError, match=r"^unknown parameter 'payload_mas' for crane_sim "):
+        CraneSimNode(context=ctx)
+    out = tmp_path / "run"
+    with pytest.raises(StartupError, match=r"did you mean 'duration'\?\)$"):
+        CraneLogger(context=ctx, parameter_overrides=[Parameter("output_dir", value=str(out))])
+    assert not out.exists()  # refused before the run folder was created
+    # in a shared start the check is left to the caller, who sees every node
+    with shared_start(True):
+        sim = CraneSimNode(context=ctx)
+    try:
+        assert unknown_overrides([sim]) == [
+            "unknown parameter 'payload_mas' for crane_sim (did you mean 'payload_mass'?)"
+        ]
+    finally:
+        sim.destroy_node()
+
+
+def test_the_pure_name_lists_are_what_each_live_node_declares(ros_context, tmp_path):
+    expected = node_parameters()
+    master, slave = os.openpty()  # a private serial link for the driver, nobody else's
+    try:
+        nodes = {
+            "crane_sim": lambda: CraneSimNode(context=ros_context),
+            "crane_controller": lambda: ControllerNode(context=ros_context),
+            "crane_logger": lambda: CraneLogger(
+                context=ros_context,
+                parameter_overrides=[Parameter("output_dir", value=str(tmp_path / "run"))],
+            ),
+            "crane_driver": lambda: DriverNode(
+                context=ros_context,
+                parameter_overrides=[
+                    Parameter("serial_port", value=os.ttyname(slave)),
+                    Parameter("realtime_priority", value=0),
+                ],
+            ),
+        }
+        assert set(nodes) == set(expected)
+        for name, make in nodes.items():
+            n = make()
+            try:
+                assert n.get_name() == name
+                assert declared(n) == expected[name], name
+            finally:
+                hook = getattr(n, "on_shutdown", None)
+                if hook is not None:
+                    hook()
+                n.destroy_node()
+    finally:
+        os.close(master)
+        os.close(slave)
+
+
+@pytest.mark.parametrize(
+    "package, executable, extra, text, words",
+    [
+        (
+            "crane_control",
+            "controller",
+            (),
+            "crane_controller:\n  ros__parameters:\n    apdsmc:\n      k_pp: 40.0\n",
+            "unknown parameter 'apdsmc.k_pp' for crane_controller (did you mean 'apdsmc.k_p'?)",
+        ),
+        (
+            "crane_sim",
+            "sim",
+            ("-p", "mode:=lockstep"),  # would wait for a controller, not step
+            "crane_sim:\n  ros__parameters:\n    payload_mas: 3.0\n",
+            "unknown parameter 'payload_mas' for crane_sim (did you mean 'payload_mass'?)",
+        ),
+    ],
+    ids=["controller", "sim"],
+)
+def test_a_node_started_with_a_typo_in_its_params_file_exits_2_naming_the_closest(
+    start_node, tmp_path, package, executable, extra, text, words
+):
+    f = tmp_path / "typo.yaml"
+    f.write_text(text)
+    proc = start_node(package, executable, "--params-file", str(f), *extra)
+    assert proc.wait(START_TIMEOUT) == 2, proc.output()
+    out = proc.output()
+    assert f"error: {words}" in out and "Traceback" not in out, out
