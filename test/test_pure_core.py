@@ -9,6 +9,7 @@ PURE_MODULES = [
     "crane_msgs_py",
     "crane_msgs_py.state",
     "crane_msgs_py.topics",
+    "crane_msgs_py.paramnames",
     "crane_sim.model",
     "crane_sim.plant",
     "crane_sim.testbed_protocol",
@@ -29,6 +30,8 @@ PURE_MODULES = [
     "crane_control.batch",
     "crane_control.report",
     "crane_control.driver_core",
+    "crane_control.controller_params",
+    "crane_control.paramfiles",
 ]
 FORBIDDEN = ("rclpy", "sensor_msgs", "std_msgs", "rcl_interfaces", "diagnostic_msgs")
 
