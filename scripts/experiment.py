@@ -22,8 +22,6 @@ import sys
 import time
 from pathlib import Path
 
-import yaml
-
 from crane_msgs_py.domain import hold_domain_or_exit
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -93,30 +91,14 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     return a
 
 
-def check_params_file(path: Path) -> str:
-    """Reason ``path`` is not a ROS parameter file (YAML, a mapping of node names), or "".
+def check_params_files(paths: list[Path]) -> list[str]:
+    """One-line errors of the ``--params`` files, checked before any node starts: not
+    YAML, not a parameter file, an unknown node or parameter name (with the closest
+    valid one). A node given a malformed file dies in rcl with a traceback that names
+    neither the problem nor its line, and a misspelt name would be ignored."""
+    from crane_control.paramfiles import check_files
 
-    Checked before any node starts: a node given a malformed file dies in rcl with a
-    traceback that names neither the problem nor its line.
-    """
-    try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as e:
-        return f"--params {path}: cannot read it: {getattr(e, 'strerror', None) or e}"
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None) or getattr(e, "context_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(e, "problem", None) or str(e).splitlines()[0]
-        return f"--params {path}: not valid YAML{where}: {problem}"
-    if not isinstance(doc, dict) or not doc:
-        got = "an empty file" if doc is None else f"a {type(doc).__name__}"
-        return (
-            f"--params {path}: expected a mapping of node names "
-            f"(crane_controller: {{ros__parameters: {{...}}}}), got {got}"
-        )
-    return ""
+    return [f"--params {e}" for e in check_files(paths)]
 
 
 def exe(package: str, name: str) -> str:
@@ -393,10 +375,11 @@ def remove_created(folders: list[Path], run: Path | None = None) -> None:
 
 def main(argv: list[str]) -> int:
     a = parse_args(argv)
-    for f in a.params:
-        reason = check_params_file(f)
-        if reason:
-            return fail(reason)
+    errors = check_params_files(a.params)
+    if errors:
+        for e in errors[:-1]:
+            fail(e)
+        return fail(errors[-1])
     domain = hold_domain_or_exit(PROG)
     stamp = dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     run = Path(os.path.abspath(a.out or ROOT / "runs" / f"{stamp}-{a.law}-{a.case}"))

@@ -270,8 +270,20 @@ def test_an_out_folder_that_cannot_be_made_is_one_line_and_exit_2(out):
         ("crane_controller: {ros__parameters: {a: 1}\n", "not valid YAML at line 2"),
         ("- crane_controller\n- crane_sim\n", "expected a mapping of node names"),
         ("", "got an empty file"),
+        (
+            "crane_controller:\n  ros__parameters:\n    apdsmc.k_pp: 40.0\n",
+            "unknown parameter 'apdsmc.k_pp' for crane_controller (did you mean 'apdsmc.k_p'?)",
+        ),
+        (
+            "crane_sim:\n  ros__parameters:\n    payload_mas: 3.0\n",
+            "unknown parameter 'payload_mas' for crane_sim (did you mean 'payload_mass'?)",
+        ),
+        (
+            "crane_controler:\n  ros__parameters:\n    apdsmc.k_p: 40.0\n",
+            "unknown node 'crane_controler' (did you mean 'crane_controller'?)",
+        ),
     ],
-    ids=["unclosed-list", "unclosed-mapping", "a-list", "empty"],
+    ids=["unclosed-list", "unclosed-mapping", "a-list", "empty", "k_pp", "payload_mas", "node"],
 )
 def test_a_params_file_that_is_not_a_ros_params_file_is_one_line_and_exit_2(
     tmp_path, text, expected

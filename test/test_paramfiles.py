@@ -79,7 +79,7 @@ def test_a_wildcard_section_must_hold_names_every_node_declares(tmp_path):
 @pytest.mark.parametrize(
     "text, words",
     [
-        ("a: [1, 2\n", "not valid YAML (line 2)"),
+        ("a: [1, 2\n", "not valid YAML at line 2"),
         ("", "not a parameter file"),
         ("- 1\n- 2\n", "not a parameter file"),
         ("crane_sim:\n  rate: 500.0\n", "expected only 'ros__parameters' under it"),

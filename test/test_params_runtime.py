@@ -21,7 +21,7 @@ from crane_msgs_py.params import declared, overrides, shared_start, unknown_over
 from crane_msgs_py.runtime import StartupError
 from crane_sim.sim_node import CraneSimNode
 
-pytestmark = [pytest.mark.ros, pytest.mark.timeout(120)]
+pytestmark = [pytest.mark.node, pytest.mark.timeout(120)]
 
 START_TIMEOUT = 30.0  # [s] a node process starting on a loaded machine
 

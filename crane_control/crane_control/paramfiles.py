@@ -80,7 +80,11 @@ def _node_of(key: object) -> str:
 def check_document(doc: object, where: str, nodes: Mapping[str, frozenset[str]]) -> list[str]:
     """Errors of one loaded parameter file (``where`` names it in each line)."""
     if not isinstance(doc, Mapping) or not doc:
-        return [f"{where}: not a parameter file: expected 'node_name: ros__parameters: ...'"]
+        got = "an empty file" if doc is None else f"a {type(doc).__name__}"
+        return [
+            f"{where}: not a parameter file: expected a mapping of node names "
+            f"(crane_controller: {{ros__parameters: {{...}}}}), got {got}"
+        ]
     errors = []
     for key, body in doc.items():
         node = _node_of(key)
@@ -138,8 +142,8 @@ def check_files(paths: Sequence[str | Path]) -> list[str]:
         try:
             doc = yaml.safe_load(text)
         except yaml.YAMLError as e:
-            mark = getattr(e, "problem_mark", None)
-            at = f" (line {mark.line + 1})" if mark is not None else ""
+            mark = getattr(e, "problem_mark", None) or getattr(e, "context_mark", None)
+            at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
             problem = getattr(e, "problem", None) or str(e).splitlines()[0]
             errors.append(f"{p}: not valid YAML{at}: {problem}")
             continue
