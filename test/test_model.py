@@ -154,13 +154,20 @@ def test_valid_parameters_pass():
     [
         (PlantState(0.1, 0.3, 0.2, -0.4), 12.0, 0.0),
         (PlantState(-0.2, -0.05, -1.2, 2.0), -30.0, 0.7),
-        (REST, 0.0, 0.0),
+        (REST, 5.0, 0.0),
     ],
 )
-def test_rk4_step_inlines_accelerations_exactly(state, force, f_d):
-    from crane_sim.model import rk4_step_reference
-
+def test_rk4_is_fourth_order(state, force, f_d):
+    """The one integrator: the local error of a step falls as dt^5 (halving dt divides it
+    by ~32), measured against 1000 steps of dt/1000."""
     p = CraneParams(payload_mass=2.05)
-    a = rk4_step(state, force, DT, p, f_d)
-    b = rk4_step_reference(state, force, DT, p, f_d)
-    assert max(abs(u - w) for u, w in zip(a, b, strict=True)) < 1e-15
+
+    def error(h):
+        fine = state
+        for _ in range(1000):
+            fine = rk4_step(fine, force, h / 1000, p, f_d)
+        return max(
+            abs(u - w) for u, w in zip(rk4_step(state, force, h, p, f_d), fine, strict=True)
+        )
+
+    assert 20.0 < error(0.04) / error(0.02) < 45.0

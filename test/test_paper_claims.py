@@ -85,9 +85,9 @@ def test_apdsmc_int_theta_anchor_makes_a_moving_start_reach_the_target():
     offset = 8.0 * (0.75 * st.theta_dot + st.x_dot) / 9.81  # 0.35 m
 
     class Unanchored(APDSMCLaw):
-        def reset(self, state, target):
-            super().reset(state, target)
-            self._int_theta = 0.0
+        @staticmethod
+        def start(state, target, c):
+            return (0.0, *APDSMCLaw.start(state, target, c)[1:])  # int(theta)(0) = 0
 
     tr = simulate(Unanchored(), NOMINAL, DURATION, start=st, target=TARGET)
     assert tr.x[-1] - TARGET == pytest.approx(offset, abs=0.03)

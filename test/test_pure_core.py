@@ -23,7 +23,7 @@ PURE_MODULES = [
     "crane_control.laws.pd",
     "crane_control.loop",
     "crane_control.simulate",
-    "crane_control.fastloop",
+    "crane_control.compiled",
     "crane_control.metrics",
     "crane_control.csvlog",
     "crane_control.batch",

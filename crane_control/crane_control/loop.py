@@ -62,6 +62,15 @@ def validate_loop_setting(name: str, value: object) -> str:
     return ""
 
 
+def command_force(raw: float, max_force: float) -> float:
+    """The force [N] sent for the law output ``raw``: 0 N when it is not finite (nan or
+    +-inf), else ``raw`` clamped to +-``max_force``. The node's loop and the offline fast
+    path (:mod:`crane_control.compiled`) both apply this one rule."""
+    if raw - raw != 0.0:  # nan or +-inf (cheaper than math.isfinite on the hot path)
+        return 0.0
+    return max_force if raw > max_force else (-max_force if raw < -max_force else raw)
+
+
 @dataclass(slots=True)
 class LoopCounters:
     """What the loop dropped or changed, for /diagnostics and the log (since start)."""
@@ -216,8 +225,8 @@ class ControlLoop:
         r = self._result
         r.dt = dt
         r.force_raw = raw
-        m = self.max_force
-        if raw - raw != 0.0:  # nan or +-inf (cheaper than math.isfinite on the hot path)
+        force = command_force(raw, self.max_force)
+        if raw - raw != 0.0:  # nan or +-inf: 0 N was sent
             c.nonfinite_forces += 1
             r.nonfinite = True
             r.new_nonfinite_episode = not self._nonfinite
@@ -225,17 +234,11 @@ class ControlLoop:
                 c.nonfinite_episodes += 1
             self._nonfinite = True
             self._restart = True  # the law's state is suspect: reset it on the next sample
-            force = 0.0
             saturated = False
         else:
             r.nonfinite = r.new_nonfinite_episode = False
             self._nonfinite = False
-            if raw > m:
-                force, saturated = m, True
-            elif raw < -m:
-                force, saturated = -m, True
-            else:
-                force, saturated = raw, False
+            saturated = force != raw
         r.force = force
         r.saturated = saturated
         if saturated:

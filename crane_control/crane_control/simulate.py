@@ -14,10 +14,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from crane_control.fastloop import fast_apdsmc_supported, run_apdsmc
 from crane_control.laws.base import ControlLaw
+from crane_control.laws.common import CachedLaw
 from crane_control.loop import DEFAULT_MAX_FORCE, ControlLoop, LoopCounters
-from crane_sim.model import REST, CraneParams, PlantState, rk4_step
+from crane_sim.model import REST, CraneParams, PlantState, plant_constants, rk4
 
 LOCKSTEP_T0 = 1.0
 """Stamp of the first sample [s]. Not 0: a zero stamp means "unset header" to receivers."""
@@ -57,7 +57,7 @@ def simulate(
     payload_force: Callable[[float], float] | None = None,
     t0: float = LOCKSTEP_T0,
     before_step: Callable[[int, ControlLoop], None] | None = None,
-    fast: bool = True,
+    compiled: bool = False,
 ) -> Trajectory:
     """Run ``law`` against the model for ``duration`` [s].
 
@@ -84,10 +84,13 @@ def simulate(
         ``before_step(k, loop)`` runs before sample k is handed to the loop: change the
         target (``loop.set_target``), switch the law or restart there, as a parameter
         set between two lock-step samples does in the node.
-    fast : bool
-        Use the fused kernel of :mod:`crane_control.fastloop` where it applies (APD-SMC,
-        no ``before_step``): the same Trajectory bit for bit, about twice as fast. False
-        forces the general loop (the reference the kernel is tested against).
+    compiled : bool
+        Run the law's and the model's own functions compiled by numba
+        (:mod:`crane_control.compiled`): the same Trajectory to 1e-12, about 20 times
+        faster once compiled (compiling costs ~1-3 s per law and process). It applies to
+        a law written as ``start``/``step`` functions, without ``before_step``, with a
+        sample period the loop integrates (``dt <= max_gap``); elsewhere the plain loop
+        runs.
 
     A law that raises propagates its exception (``catch_law_errors=False``), so a law bug
     is a traceback here, not a silent 0 N. If ``before_step`` switches the law, ``record``
@@ -98,20 +101,17 @@ def simulate(
     loop = ControlLoop(law, target=target, max_force=max_force, catch_law_errors=False)
     stamp0_ns = lockstep_stamp_ns(0, dt, t0)
     dt_ns = lockstep_stamp_ns(1, dt, t0) - stamp0_ns
-    if fast and before_step is None and fast_apdsmc_supported(law, loop, dt_ns, stamp0_ns):
-        # The fused kernel: the same numbers, bit for bit (test_fastloop checks it).
-        out = run_apdsmc(law, loop, plant, n, dt, dt_ns, start, stamp0_ns, payload_force)
-        if out is not None:
-            return _trajectory(loop, dt, *out)
-        loop = ControlLoop(law, target=target, max_force=max_force, catch_law_errors=False)
+    if compiled and before_step is None and _compilable(law, loop, dt_ns):
+        return _run_compiled(law, loop, plant, n, dt, dt_ns, start, payload_force)
     labels = law.labels
     nan_rec = (math.nan,) * len(labels)
-    # The general loop (every law; APD-SMC when the kernel does not apply). Lists of tuples,
-    # converted once at the end: a numpy row assignment per step costs more than the law.
+    # Lists of tuples, converted once at the end: a numpy row assignment per step costs
+    # more than the law.
     rows: list[tuple[float, ...]] = []
     recs: list[tuple[float, ...]] = []
     add_row, add_rec = rows.append, recs.append
     step = loop.step
+    pc = plant_constants(plant)
     s = start
     for k in range(n + 1):
         if before_step is not None:
@@ -126,11 +126,66 @@ def simulate(
         add_rec(cur.record() if cur.labels == labels else nan_rec)
         if k < n:
             f_d = payload_force(k * dt) if payload_force is not None else 0.0
-            s = rk4_step(s, f, dt, plant, f_d)
+            s = PlantState(*rk4(s, f, f_d, dt, pc))
     xs = np.array(rows, dtype=float)
     rec = np.array(recs, dtype=float).reshape(n + 1, len(labels))
     record = {lab: rec[:, i] for i, lab in enumerate(labels)}
     return _trajectory(loop, dt, xs, xs[:, 4], xs[:, 5], record)
+
+
+def _compilable(law: ControlLaw, loop: ControlLoop, dt_ns: int) -> bool:
+    """Whether the compiled closed loop reproduces the plain one for this run."""
+    cls = type(law)
+    return (
+        isinstance(law, CachedLaw)
+        and hasattr(cls.Record, "_fields")
+        and cls.update is CachedLaw.update  # a subclass that changes how the law runs
+        and cls.reset is CachedLaw.reset  # is run by the plain loop
+        and 0 < dt_ns * 1e-9 <= loop.max_gap
+    )
+
+
+def _run_compiled(law, loop, plant, n, dt, dt_ns, start, payload_force) -> Trajectory:
+    """``simulate`` through :func:`crane_control.compiled.kernels`; leaves the law and
+    the loop's counters as the plain loop would."""
+    from crane_control.compiled import kernels  # numba is loaded only when asked for
+
+    run, _ = kernels(type(law))
+    f_d = np.zeros(max(n, 1))
+    if payload_force is not None:
+        for k in range(n):
+            f_d[k] = payload_force(k * dt)
+    traj = np.empty((n + 1, 6))
+    rec = np.empty((n + 1, len(law.Record._fields)))
+    c, target = law._c, loop.target
+    state = (float(start[0]), float(start[1]), float(start[2]), float(start[3]))
+    pc = plant_constants(plant)
+    _, z, r, _, _, _ = run(
+        c, target, state, n, dt, dt_ns * 1e-9, loop.max_force, pc, f_d, traj, rec
+    )
+    law.target, law._z, law._rec, law._bias = target, z, tuple(r), 0.0
+    loop.counters = _counters(traj[:, 4], traj[:, 5])
+    record = {lab: rec[:, i] for i, lab in enumerate(law.Record._fields)}
+    record["f_transfer_n"] = np.zeros(n + 1)  # no law switch: no transfer bias
+    return _trajectory(loop, dt, traj, traj[:, 5], traj[:, 4], record)
+
+
+def _counters(raw: np.ndarray, force: np.ndarray) -> LoopCounters:
+    """The counters :class:`ControlLoop` keeps, for a lock-step run with these outputs."""
+    bad = ~np.isfinite(raw)
+    sat = ~bad & (force != raw)
+
+    def episodes(flags: np.ndarray) -> int:
+        return int(np.count_nonzero(flags[1:] & ~flags[:-1]) + (flags.size > 0 and flags[0]))
+
+    return LoopCounters(
+        steps=raw.size,
+        nonfinite_forces=int(np.count_nonzero(bad)),
+        nonfinite_episodes=episodes(bad),
+        saturated_steps=int(np.count_nonzero(sat)),
+        saturation_episodes=episodes(sat),
+        restarts=1 + int(np.count_nonzero(bad[:-1])),
+    )
 
 
 def _trajectory(

@@ -1,7 +1,10 @@
 """The 2D overhead crane of the paper, eqs. (1)-(3), and a fixed-step RK4 integrator.
 
 Pure Python (``math`` only, no numpy on the per-step path: plain floats are ~10x cheaper
-for a 4-state system), no rclpy. Time enters as ``dt`` [s].
+for a 4-state system), no rclpy. Time enters as ``dt`` [s]. The dynamics are plain scalar
+functions of floats and tuples of floats (:func:`friction_rx`, :func:`crane_accelerations`,
+:func:`rk4`): the simulator node calls them as they are, and the offline fast path
+(``crane_control.compiled``) compiles these same functions; nothing is written twice.
 
 Equations of motion, with the typo of the paper's eq. (2) fixed (it prints x_dot where
 the Lagrangian gives x_ddot)::
@@ -125,115 +128,90 @@ def validate_params(values: dict[str, float]) -> str:
     return ""
 
 
-def friction(x_dot: float, p: CraneParams) -> float:
-    """Trolley friction f_rx [N] of eq. (3): f0rx tanh(x_dot/eps) - k_rx |x_dot| x_dot."""
-    return p.friction_coulomb * math.tanh(x_dot / p.friction_epsilon) - (
-        p.friction_k_rx * abs(x_dot) * x_dot
+def plant_constants(p: CraneParams) -> tuple[float, float, float, float, float, float, float]:
+    """The floats the dynamics read, in one tuple: ``(m_x, m_p, l, g, f0rx, eps, k_rx)``.
+
+    The functions below take this tuple rather than a :class:`CraneParams` so that the
+    very same functions also compile (``crane_control.compiled``): numba reads tuples of
+    floats, not dataclasses.
+    """
+    return (
+        p.trolley_mass,
+        p.payload_mass,
+        p.cable_length,
+        p.gravity,
+        p.friction_coulomb,
+        p.friction_epsilon,
+        p.friction_k_rx,
     )
+
+
+def friction_rx(x_dot: float, f0rx: float, epsilon: float, k_rx: float) -> float:
+    """Trolley friction f_rx [N] of eq. (3) at speed ``x_dot`` [m/s]: the one place it is
+    written (the model and the laws that compensate it both call this)."""
+    return f0rx * math.tanh(x_dot / epsilon) - k_rx * abs(x_dot) * x_dot  # eq. (3)
+
+
+def friction(x_dot: float, p: CraneParams) -> float:
+    """f_rx [N] of eq. (3) with the friction parameters of ``p``."""
+    return friction_rx(x_dot, p.friction_coulomb, p.friction_epsilon, p.friction_k_rx)
+
+
+def crane_accelerations(
+    x_dot: float, theta: float, theta_dot: float, force: float, f_d: float, c: tuple
+) -> tuple[float, float]:
+    """Solve eqs. (1)-(2) for (x_ddot [m/s^2], theta_ddot [rad/s^2]); ``c`` is
+    :func:`plant_constants`.
+
+    The 2x2 mass matrix M(q) of eq. (4) has det = m_p l^2 (m_x + m_p sin^2 th) > 0
+    (Property 1), so the solve never divides by zero for valid parameters.
+    """
+    mx, mp, l, g, f0rx, eps, k_rx = c
+    s, co = math.sin(theta), math.cos(theta)
+    f_rx = friction_rx(x_dot, f0rx, eps, k_rx)  # eq. (3)
+    b1 = force - f_rx + mp * l * theta_dot * theta_dot * s + f_d  # eq. (1) right-hand side
+    b2 = -mp * g * l * s + f_d * l * co  # eq. (2), x_ddot form (typo fixed)
+    a11, a12, a22 = mx + mp, mp * l * co, mp * l * l
+    det = a11 * a22 - a12 * a12
+    return (a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det
 
 
 def accelerations(
     x_dot: float, theta: float, theta_dot: float, force: float, p: CraneParams, f_d: float = 0.0
 ) -> tuple[float, float]:
-    """Solve eqs. (1)-(2) for (x_ddot [m/s^2], theta_ddot [rad/s^2]).
+    """:func:`crane_accelerations` with the parameters of ``p``."""
+    return crane_accelerations(x_dot, theta, theta_dot, force, f_d, plant_constants(p))
 
-    The 2x2 mass matrix M(q) of eq. (4) has det = m_p l^2 (m_x + m_p sin^2 th) > 0
-    (Property 1), so the solve never divides by zero for valid parameters.
-    """
-    mx, mp, l, g = p.trolley_mass, p.payload_mass, p.cable_length, p.gravity
-    s, c = math.sin(theta), math.cos(theta)
-    f_rx = p.friction_coulomb * math.tanh(x_dot / p.friction_epsilon) - (
-        p.friction_k_rx * abs(x_dot) * x_dot
+
+def rk4(
+    state: tuple[float, float, float, float], force: float, f_d: float, dt: float, c: tuple
+) -> tuple[float, float, float, float]:
+    """Advance ``state`` = (x, x_dot, theta, theta_dot) by ``dt`` [s] with classical RK4,
+    ``force`` and ``f_d`` [N] held over the step (zero-order hold, as a digital controller
+    applies them); ``c`` is :func:`plant_constants`. The one integrator of the suite."""
+    x, v, th, w = state
+    a1, al1 = crane_accelerations(v, th, w, force, f_d, c)
+    h = 0.5 * dt
+    v2, w2 = v + h * a1, w + h * al1
+    a2, al2 = crane_accelerations(v2, th + h * w, w2, force, f_d, c)
+    v3, w3 = v + h * a2, w + h * al2
+    a3, al3 = crane_accelerations(v3, th + h * w2, w3, force, f_d, c)
+    v4, w4 = v + dt * a3, w + dt * al3
+    a4, al4 = crane_accelerations(v4, th + dt * w3, w4, force, f_d, c)
+    k = dt / 6.0
+    return (
+        x + k * (v + 2.0 * v2 + 2.0 * v3 + v4),
+        v + k * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
+        th + k * (w + 2.0 * w2 + 2.0 * w3 + w4),
+        w + k * (al1 + 2.0 * al2 + 2.0 * al3 + al4),
     )
-    b1 = force - f_rx + mp * l * theta_dot * theta_dot * s + f_d  # eq. (1) right-hand side
-    b2 = -mp * g * l * s + f_d * l * c  # eq. (2), x_ddot form (typo fixed)
-    a11, a12, a22 = mx + mp, mp * l * c, mp * l * l
-    det = a11 * a22 - a12 * a12
-    return (a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det
 
 
 def rk4_step(
     state: PlantState, force: float, dt: float, p: CraneParams, f_d: float = 0.0
 ) -> PlantState:
-    """Advance the crane by ``dt`` [s] with classical RK4, ``force`` and ``f_d`` held
-    constant over the step (zero-order hold, as a digital controller applies them).
-
-    The four evaluations of :func:`accelerations` are written out inline: in Python the
-    calls and parameter look-ups are a good part of the cost (2.1 us per step against
-    2.8 us for :func:`rk4_step_reference`, ``python -m timeit``);
-    ``test_rk4_step_inlines_accelerations_exactly`` keeps the two forms identical.
-    """
-    x, v, th, w = state
-    mx, mp, l, g = p.trolley_mass, p.payload_mass, p.cable_length, p.gravity
-    f0, inv_eps, krx = p.friction_coulomb, 1.0 / p.friction_epsilon, p.friction_k_rx
-    a11, mpl, a22 = mx + mp, mp * l, mp * l * l
-    mpgl = mp * g * l
-    ext = force + f_d
-    fdl = f_d * l
-    sin, cos, tanh = math.sin, math.cos, math.tanh
-    h = 0.5 * dt
-
-    # k1 at (th, v, w)
-    s_, c_ = sin(th), cos(th)
-    b1 = ext - (f0 * tanh(v * inv_eps) - krx * abs(v) * v) + mpl * w * w * s_
-    b2 = -mpgl * s_ + fdl * c_
-    a12 = mpl * c_
-    det = a11 * a22 - a12 * a12
-    a1, al1 = (a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det
-    # k2
-    v2, w2, th2 = v + h * a1, w + h * al1, th + h * w
-    s_, c_ = sin(th2), cos(th2)
-    b1 = ext - (f0 * tanh(v2 * inv_eps) - krx * abs(v2) * v2) + mpl * w2 * w2 * s_
-    b2 = -mpgl * s_ + fdl * c_
-    a12 = mpl * c_
-    det = a11 * a22 - a12 * a12
-    a2, al2 = (a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det
-    # k3
-    v3, w3, th3 = v + h * a2, w + h * al2, th + h * w2
-    s_, c_ = sin(th3), cos(th3)
-    b1 = ext - (f0 * tanh(v3 * inv_eps) - krx * abs(v3) * v3) + mpl * w3 * w3 * s_
-    b2 = -mpgl * s_ + fdl * c_
-    a12 = mpl * c_
-    det = a11 * a22 - a12 * a12
-    a3, al3 = (a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det
-    # k4
-    v4, w4, th4 = v + dt * a3, w + dt * al3, th + dt * w3
-    s_, c_ = sin(th4), cos(th4)
-    b1 = ext - (f0 * tanh(v4 * inv_eps) - krx * abs(v4) * v4) + mpl * w4 * w4 * s_
-    b2 = -mpgl * s_ + fdl * c_
-    a12 = mpl * c_
-    det = a11 * a22 - a12 * a12
-    a4, al4 = (a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det
-
-    k = dt / 6.0
-    return PlantState(
-        x + k * (v + 2.0 * v2 + 2.0 * v3 + v4),
-        v + k * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
-        th + k * (w + 2.0 * w2 + 2.0 * w3 + w4),
-        w + k * (al1 + 2.0 * al2 + 2.0 * al3 + al4),
-    )
-
-
-def rk4_step_reference(
-    state: PlantState, force: float, dt: float, p: CraneParams, f_d: float = 0.0
-) -> PlantState:
-    """RK4 written with :func:`accelerations`: the readable form :func:`rk4_step` inlines."""
-    x, v, th, w = state
-    a1, al1 = accelerations(v, th, w, force, p, f_d)
-    h = 0.5 * dt
-    v2, w2 = v + h * a1, w + h * al1
-    a2, al2 = accelerations(v2, th + h * w, w2, force, p, f_d)
-    v3, w3 = v + h * a2, w + h * al2
-    a3, al3 = accelerations(v3, th + h * w2, w3, force, p, f_d)
-    v4, w4 = v + dt * a3, w + dt * al3
-    a4, al4 = accelerations(v4, th + dt * w3, w4, force, p, f_d)
-    k = dt / 6.0
-    return PlantState(
-        x + k * (v + 2.0 * v2 + 2.0 * v3 + v4),
-        v + k * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
-        th + k * (w + 2.0 * w2 + 2.0 * w3 + w4),
-        w + k * (al1 + 2.0 * al2 + 2.0 * al3 + al4),
-    )
+    """:func:`rk4` with the parameters of ``p``, as a :class:`PlantState`."""
+    return PlantState(*rk4(state, force, f_d, dt, plant_constants(p)))
 
 
 def energy(state: PlantState, p: CraneParams) -> float:

@@ -3,10 +3,95 @@
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 from crane_control.laws.base import GainSpec
 from crane_control.laws.common import TRANSFER_TAU, CachedLaw, check_option
-from crane_sim.model import PlantState
+
+
+class APDSMCRecord(NamedTuple):
+    """What an APD-SMC step records (the ``controller_state`` columns after the header)."""
+
+    s_mps: float  # s of eqs. (8), (13) [m/s]
+    int_s_m: float  # int(s) = e_xi - alpha theta, decision 2 [m]
+    int_theta_rads: float  # int(theta) [rad s]
+    e_xi_m: float  # e_xi of eq. (12) [m]
+    P_hat_1_kg: float  # estimate of m_x + m_p [kg]
+    P_hat_2_n: float  # estimate of f0rx [N]
+    P_hat_3_ns2pm2: float  # estimate of k_rx [N s^2/m^2]
+
+
+def constants(gains, plant) -> tuple:
+    """(k_p, k_d, k_s, gamma, alpha, 1/sigma_1..3, p_hat_limit_1..3, epsilon, use_sign,
+    l/g, 1/g): the gains and nominal-plant values :func:`step` and :func:`start` read."""
+    sig = gains["sigma"]
+    lim1, lim2, lim3 = gains["p_hat_limit"]
+    return (
+        gains["k_p"],
+        gains["k_d"],
+        gains["k_s"],
+        gains["gamma"],
+        gains["alpha"],
+        1.0 / sig[0],  # sigma^-1 of eq. (18)
+        1.0 / sig[1],
+        1.0 / sig[2],
+        lim1,
+        lim2,
+        lim3,
+        plant.friction_epsilon,  # decision 5
+        gains["use_sign"] == 1.0,
+        plant.cable_length / plant.gravity,
+        1.0 / plant.gravity,
+    )
+
+
+def _project(p, c):
+    """P_hat clipped to the box of decision 7."""
+    lim1, lim2, lim3 = c[8], c[9], c[10]
+    return (min(max(p[0], -lim1), lim1), min(max(p[1], -lim2), lim2), min(max(p[2], -lim3), lim3))
+
+
+def start(state, target, c):
+    """z = (int(theta) [rad s], theta of the last sample [rad], P_hat_1..3): P_hat = 0
+    (paper), int(theta) anchored per decision 3."""
+    _, v, th, w = state
+    # Decision 3: int(theta)(0) = -(l theta_dot + x_dot)/g, 0 from rest (eq. 31).
+    I0 = -(c[13] * w + c[14] * v)
+    # A non-finite start state must not stick in the integrator.
+    return (I0 if I0 - I0 == 0.0 else 0.0, th if th - th == 0.0 else 0.0, 0.0, 0.0, 0.0)
+
+
+def step(state, dt, target, c, z):
+    """One APD-SMC step, eqs. (7)-(19): (F [N], next z, record of :class:`APDSMCRecord`)."""
+    x, v, th, w = state
+    kp, kd, ks, gamma, alpha, is1, is2, is3, lim1, lim2, lim3, eps, use_sign, _, _ = c
+    I, th_prev, p1, p2, p3 = z
+    s = v - gamma * th - alpha * w  # eqs. (8), (13)
+    om1 = -(gamma + alpha) * w  # eq. (15)
+    om2 = -math.tanh(v / eps)
+    om3 = abs(v) * v
+    if dt > 0.0:
+        I_new = I + 0.5 * dt * (th + th_prev)  # int(theta), trapezoidal
+        # eq. (18), sign flipped (decision 1); then the box projection (decision 7)
+        q1 = p1 + dt * is1 * om1 * s
+        q2 = p2 + dt * is2 * om2 * s
+        q3 = p3 + dt * is3 * om3 * s
+        # x - x == 0 only for finite x: a bad sample must not poison the integrators
+        if (I_new + q1 + q2 + q3) - (I_new + q1 + q2 + q3) == 0.0:
+            I = I_new
+            p1 = lim1 if q1 > lim1 else (-lim1 if q1 < -lim1 else q1)
+            p2 = lim2 if q2 > lim2 else (-lim2 if q2 < -lim2 else q2)
+            p3 = lim3 if q3 > lim3 else (-lim3 if q3 < -lim3 else q3)
+    if th - th == 0.0:
+        th_prev = th
+    e_xi = x - gamma * I - target  # eqs. (7), (12)
+    int_s = e_xi - alpha * th  # decision 2: the initial condition of eq. (29)
+    if use_sign:
+        sw = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)  # eq. (17)
+    else:
+        sw = math.tanh(s)  # eq. (19)
+    f = -kd * s - kp * int_s - ks * sw - (om1 * p1 + om2 * p2 + om3 * p3)  # (19), decision 1
+    return f, (I, th_prev, p1, p2, p3), (s, int_s, I, e_xi, p1, p2, p3)
 
 
 class APDSMCLaw(CachedLaw):
@@ -118,16 +203,7 @@ class APDSMCLaw(CachedLaw):
         ),
         TRANSFER_TAU,
     )
-    labels = (
-        "s_mps",
-        "int_s_m",
-        "int_theta_rads",
-        "e_xi_m",
-        "P_hat_1_kg",
-        "P_hat_2_n",
-        "P_hat_3_ns2pm2",
-        "f_transfer_n",
-    )
+    Record = APDSMCRecord
 
     @classmethod
     def validate(cls, gains):
@@ -140,111 +216,23 @@ class APDSMCLaw(CachedLaw):
             )
         return ""
 
-    def __init__(self, gains=None, plant=None) -> None:
-        self._int_theta = 0.0  # [rad s]
-        self._th_prev = 0.0  # [rad]
-        self._p1 = self._p2 = self._p3 = 0.0  # P_hat: [kg], [N], [N s^2/m^2]
-        self._rec = (0.0,) * len(self.labels)
-        super().__init__(gains, plant)
+    constants = staticmethod(constants)
+    start = staticmethod(start)
+    step = staticmethod(step)
 
-    def _cache(self) -> None:
-        g = self.gains
-        sig = g["sigma"]
-        lim1, lim2, lim3 = g["p_hat_limit"]
-        # One tuple, unpacked once per update: cheaper than a dozen attribute loads.
-        self._c = (
-            g["k_p"],
-            g["k_d"],
-            g["k_s"],
-            g["gamma"],
-            g["alpha"],
-            1.0 / sig[0],  # sigma^-1 of eq. (18)
-            1.0 / sig[1],
-            1.0 / sig[2],
-            lim1,
-            lim2,
-            lim3,
-            self.plant.friction_epsilon,  # decision 5
-            g["use_sign"] == 1.0,
-        )
-        p = self.plant
-        self._l_over_g = p.cable_length / p.gravity
-        self._inv_g = 1.0 / p.gravity
-        # A smaller limit applies at once.
-        self._p1 = min(max(self._p1, -lim1), lim1)
-        self._p2 = min(max(self._p2, -lim2), lim2)
-        self._p3 = min(max(self._p3, -lim3), lim3)
+    def _refresh(self) -> None:
+        if self._z:  # a smaller p_hat_limit applies at once
+            self._z = (*self._z[:2], *_project(self._z[2:], self._c))
 
     @property
     def p_hat(self) -> tuple[float, float, float]:
         """The estimate of P = [m_x + m_p, f0rx, k_rx], eq. (16): [kg, N, N s^2/m^2]."""
-        return (self._p1, self._p2, self._p3)
+        return self._z[2:5]
 
     def set_p_hat(self, p_hat: tuple[float, float, float]) -> None:
         """Preset the estimate (a warm start from an earlier run, or a test), clipped to
         ``p_hat_limit``; the next ``reset`` returns it to 0 as the paper's P_hat(0) = 0."""
-        p1, p2, p3 = (float(v) for v in p_hat)
-        if not all(math.isfinite(v) for v in (p1, p2, p3)):
-            raise ValueError(f"P_hat must be finite, got {p_hat!r}")
-        lim1, lim2, lim3 = self._c[8:11]
-        self._p1 = min(max(p1, -lim1), lim1)
-        self._p2 = min(max(p2, -lim2), lim2)
-        self._p3 = min(max(p3, -lim3), lim3)
-
-    def reset(self, state: PlantState, target: float) -> None:
-        """New move: P_hat = 0 (paper), int(theta) anchored per decision 3, no bias."""
-        self.target = target
-        # Decision 3: int(theta)(0) = -(l theta_dot + x_dot)/g, 0 from rest (eq. 31).
-        I0 = -(self._l_over_g * state.theta_dot + self._inv_g * state.x_dot)
-        # A non-finite start state must not stick in the integrator.
-        self._int_theta = I0 if I0 - I0 == 0.0 else 0.0
-        self._th_prev = state.theta if state.theta - state.theta == 0.0 else 0.0
-        self._p1 = self._p2 = self._p3 = 0.0
-        self._bias = 0.0
-
-    def set_target(self, state: PlantState, target: float) -> None:
-        """New p_d while running: keep P_hat and int(theta) (decision 9)."""
-        self.target = target
-
-    def update(self, state: PlantState, dt: float) -> float:
-        x, v, th, w = state
-        kp, kd, ks, gamma, alpha, is1, is2, is3, lim1, lim2, lim3, eps, use_sign = self._c
-        I = self._int_theta
-        p1, p2, p3 = self._p1, self._p2, self._p3
-        s = v - gamma * th - alpha * w  # eqs. (8), (13)
-        om1 = -(gamma + alpha) * w  # eq. (15)
-        om2 = -math.tanh(v / eps)
-        om3 = abs(v) * v
-        if dt > 0.0:
-            I_new = I + 0.5 * dt * (th + self._th_prev)  # int(theta), trapezoidal
-            # eq. (18), sign flipped (decision 1); then the box projection (decision 7)
-            q1 = p1 + dt * is1 * om1 * s
-            q2 = p2 + dt * is2 * om2 * s
-            q3 = p3 + dt * is3 * om3 * s
-            # x - x == 0 only for finite x: a bad sample must not poison the integrators
-            if (I_new + q1 + q2 + q3) - (I_new + q1 + q2 + q3) == 0.0:
-                I = self._int_theta = I_new
-                p1 = self._p1 = lim1 if q1 > lim1 else (-lim1 if q1 < -lim1 else q1)
-                p2 = self._p2 = lim2 if q2 > lim2 else (-lim2 if q2 < -lim2 else q2)
-                p3 = self._p3 = lim3 if q3 > lim3 else (-lim3 if q3 < -lim3 else q3)
-        if th - th == 0.0:
-            self._th_prev = th
-        e_xi = x - gamma * I - self.target  # eqs. (7), (12)
-        int_s = e_xi - alpha * th  # decision 2: the initial condition of eq. (29)
-        if use_sign:
-            sw = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)  # eq. (17)
-        else:
-            sw = math.tanh(s)  # eq. (19)
-        b = self._transfer(dt) if self._bias else 0.0
-        f = (
-            -kd * s
-            - kp * int_s
-            - ks * sw
-            - (om1 * p1 + om2 * p2 + om3 * p3)  # -omega^T P_hat (decision 1)
-            + b
-        )
-        self._rec = (s, int_s, I, e_xi, p1, p2, p3, b)
-        return f
-
-    def record(self) -> tuple[float, ...]:
-        return self._rec
+        p = tuple(float(v) for v in p_hat)
+        if len(p) != 3 or not all(math.isfinite(v) for v in p):
+            raise ValueError(f"P_hat must be 3 finite numbers, got {p_hat!r}")
+        self._z = (*self._z[:2], *_project(p, self._c))

@@ -1,4 +1,4 @@
-"""Pieces the laws share: cached plant values, the bumpless-transfer bias, 0/1 options.
+"""What runs around every law: its constants and state, the bumpless-transfer bias, options.
 
 Pure (``math`` only). Not a law itself; :class:`CachedLaw` sits between
 :class:`~crane_control.laws.base.ControlLaw` and the laws of this package.
@@ -28,9 +28,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from typing import ClassVar
 
 from crane_control.laws.base import ControlLaw, GainSpec, GainValue
-from crane_sim.model import CraneParams, PlantState
+from crane_sim.model import REST, CraneParams, PlantState
 
 TRANSFER_TAU = GainSpec(
     "transfer_tau",
@@ -56,20 +57,52 @@ def check_option(name: str, value: object, meaning: str) -> str:
 
 
 class CachedLaw(ControlLaw):
-    """A law that caches its gains and the nominal plant as plain floats.
+    """A law written as three plain functions, run with its gains and nominal plant.
 
-    ``ControlLaw.__init__`` applies the gains before it stores the plant and does not call
-    the ``_gains_changed`` hook afterwards; this class makes the plant available to the
-    hook from the start and calls it once more at the end, so subclasses can read both
-    ``self.gains`` and ``self.plant`` in ``_cache`` (their own refresh, called by
-    ``_gains_changed`` after every ``set_gains`` and ``set_plant``).
+    A subclass names them, each a ``staticmethod`` of plain floats and tuples:
 
-    It also implements the bumpless transfer described in the module docstring: a
-    subclass calls ``self._transfer(dt)`` once per ``update`` and adds the result to its
-    force; ``switch_in`` sets the bias with ``update(state, 0.0)``, so ``update`` with
-    ``dt = 0`` must leave every integrator and estimate unchanged (it must anyway: the loop
-    uses dt = 0 on the first sample after a reset and after a gap).
+    * ``constants(gains, plant) -> c``: the gains and nominal-plant values the law reads,
+      computed once per gain or plant change (never per step);
+    * ``start(state, target, c) -> z``: the law's internal state at the start of a move;
+    * ``step(state, dt, target, c, z) -> (force, z, record)``: one control step, the
+      paper's equations; ``record`` holds the values of the fields of ``Record``.
+
+    ``Record`` is a NamedTuple naming the record's fields with their units; ``labels`` is
+    derived from it (plus ``f_transfer_n``, the bias below). ``step`` returns a plain
+    tuple in that order rather than a ``Record``: building a NamedTuple costs about
+    0.4 us per step, a third of an APD-SMC update (docs/decisions.md). The functions are
+    plain Python: the controller node calls them directly, and the offline fast path
+    (:mod:`crane_control.compiled`) compiles the very same functions.
+
+    This class keeps ``c`` and ``z`` between steps and adds what is handled once, around
+    every law: the bumpless-transfer bias of the module docstring, ``set_target`` keeping
+    the law's state (every law here documents that choice), and the atomic refresh of
+    gains and plant. ``ControlLaw.__init__`` applies the gains before it stores the plant;
+    this class makes the plant available from the start and refreshes once more at the
+    end.
     """
+
+    Record: ClassVar[type] = tuple
+
+    def __init_subclass__(cls, **kwargs) -> None:
+        super().__init_subclass__(**kwargs)
+        if "Record" in cls.__dict__:
+            cls.labels = (*cls.Record._fields, "f_transfer_n")
+
+    @staticmethod
+    def constants(gains: Mapping[str, GainValue], plant: CraneParams) -> tuple:
+        """The gains and nominal-plant values ``step`` reads, as one tuple."""
+        return ()
+
+    @staticmethod
+    def start(state: PlantState, target: float, c: tuple) -> tuple:
+        """The internal state at the start of a move (integrators, estimates)."""
+        return ()
+
+    @staticmethod
+    def step(state: PlantState, dt: float, target: float, c: tuple, z: tuple) -> tuple:
+        """One control step: ``(force [N], next z, record values)``."""
+        raise NotImplementedError
 
     def __init__(
         self, gains: Mapping[str, GainValue] | None = None, plant: CraneParams | None = None
@@ -77,19 +110,22 @@ class CachedLaw(ControlLaw):
         self.plant = plant if plant is not None else CraneParams()
         self._bias = 0.0  # [N] transfer bias still applied
         self._tau = float(TRANSFER_TAU.default)
+        self._c: tuple = ()
+        self._z: tuple = ()
+        self._rec: tuple = (0.0,) * (len(self.labels) - 1)
         super().__init__(gains, plant)
         self._gains_changed()
+        self._z = self.start(REST, 0.0, self._c)
 
     def _gains_changed(self) -> None:
         self._tau = float(self.gains.get("transfer_tau", 0.0))
         if self._tau <= 0.0:
             self._bias = 0.0
-        p = self.plant
-        # Nominal friction of eq. (3), for the laws that compensate it.
-        self._f0 = p.friction_coulomb
-        self._eps = p.friction_epsilon
-        self._krx = p.friction_k_rx
-        self._cache()
+        self._c = self.constants(self.gains, self.plant)
+        self._refresh()
+
+    def _refresh(self) -> None:
+        """Hook: adapt the internal state ``_z`` to new constants (a smaller bound)."""
 
     def set_gains(self, gains: Mapping[str, GainValue]) -> None:
         """Apply validated gains atomically: if the refresh fails (an LQR synthesis that
@@ -112,12 +148,30 @@ class CachedLaw(ControlLaw):
             self._gains_changed()
             raise
 
-    def _cache(self) -> None:
-        """Refresh the subclass's cached floats from ``self.gains`` and ``self.plant``."""
+    # --- run -------------------------------------------------------------------------
 
-    def nominal_friction(self, x_dot: float) -> float:
-        """f_rx [N] of eq. (3) with the *nominal* (controller's) friction parameters."""
-        return self._f0 * math.tanh(x_dot / self._eps) - self._krx * abs(x_dot) * x_dot
+    def reset(self, state: PlantState, target: float) -> None:
+        """New move: the law's ``start`` state, no transfer bias."""
+        self.target = target
+        self._z = self.start(state, target, self._c)
+        self._bias = 0.0
+
+    def set_target(self, state: PlantState, target: float) -> None:
+        """New p_d while running: the law's state is kept (see each law's docstring)."""
+        self.target = target
+
+    def update(self, state: PlantState, dt: float) -> float:
+        f, self._z, self._rec = self.step(state, dt, self.target, self._c, self._z)
+        if self._bias:
+            return f + self._transfer(dt)
+        return f
+
+    def record(self) -> tuple[float, ...]:
+        return (*self._rec, self._bias)
+
+    def named_record(self) -> dict[str, float]:
+        """The last update's record by label (``labels``), for reading and tests."""
+        return dict(zip(self.labels, self.record(), strict=True))
 
     # --- bumpless transfer -------------------------------------------------------------
 

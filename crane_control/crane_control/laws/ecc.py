@@ -2,11 +2,63 @@
 
 from __future__ import annotations
 
-import math
+from typing import NamedTuple
 
 from crane_control.laws.base import GainSpec
 from crane_control.laws.common import TRANSFER_TAU, CachedLaw
-from crane_sim.model import PlantState
+from crane_sim.model import friction_rx
+
+
+class ECCRecord(NamedTuple):
+    """What an enhanced-coupling step records."""
+
+    xi_mps: float  # xi of eq. (35) [m/s]
+    int_xi_m: float  # int(xi) = x - lambda_theta int(theta), decision 1 [m]
+    int_theta_rads: float  # int(theta) [rad s]
+    f_rx_n: float  # nominal friction compensation f_rx of eq. (3) [N]
+
+
+def constants(gains, plant) -> tuple:
+    """(k_p, k_xi, lambda_theta, m_x + m_p, l/g, 1/g, f0rx, epsilon, k_rx), nominal plant
+    (decision 3)."""
+    return (
+        gains["k_p"],
+        gains["k_xi"],
+        gains["lambda_theta"],
+        plant.trolley_mass + plant.payload_mass,
+        plant.cable_length / plant.gravity,
+        1.0 / plant.gravity,
+        plant.friction_coulomb,
+        plant.friction_epsilon,
+        plant.friction_k_rx,
+    )
+
+
+def start(state, target, c):
+    """z = (int(theta) [rad s], theta of the last sample [rad]), int(theta) anchored
+    (decision 2)."""
+    _, v, th, w = state
+    I0 = -(c[4] * w + c[5] * v)
+    # A non-finite start state must not stick in the integrator.
+    return (I0 if I0 - I0 == 0.0 else 0.0, th if th - th == 0.0 else 0.0)
+
+
+def step(state, dt, target, c, z):
+    """One step of eqs. (34)-(35): (F [N], next z, record of :class:`ECCRecord`)."""
+    x, v, th, w = state
+    kp, kxi, lam, m, _, _, f0rx, eps, k_rx = c
+    I, th_prev = z
+    if dt > 0.0:
+        I_new = I + 0.5 * dt * (th + th_prev)
+        if I_new - I_new == 0.0:  # finite
+            I = I_new
+    if th - th == 0.0:
+        th_prev = th
+    xi = v - lam * th  # eq. (35)
+    int_xi = x - lam * I  # decision 1
+    f_rx = friction_rx(v, f0rx, eps, k_rx)  # eq. (3), nominal parameters
+    f = -kp * (int_xi - target) - kxi * xi + lam * m * w + f_rx  # eq. (34)
+    return f, (I, th_prev), (xi, int_xi, I, f_rx)
 
 
 class ECCLaw(CachedLaw):
@@ -59,57 +111,7 @@ class ECCLaw(CachedLaw):
         ),
         TRANSFER_TAU,
     )
-    labels = ("xi_mps", "int_xi_m", "int_theta_rads", "f_rx_n", "f_transfer_n")
-
-    def __init__(self, gains=None, plant=None) -> None:
-        self._int_theta = 0.0  # [rad s]
-        self._th_prev = 0.0  # [rad]
-        self._rec = (0.0,) * len(self.labels)
-        super().__init__(gains, plant)
-
-    def _cache(self) -> None:
-        g = self.gains
-        self._kp, self._kxi, self._lam = g["k_p"], g["k_xi"], g["lambda_theta"]
-        p = self.plant
-        self._m = p.trolley_mass + p.payload_mass
-        self._l_over_g = p.cable_length / p.gravity
-        self._inv_g = 1.0 / p.gravity
-
-    def reset(self, state: PlantState, target: float) -> None:
-        self.target = target
-        I0 = -(self._l_over_g * state.theta_dot + self._inv_g * state.x_dot)
-        # A non-finite start state must not stick in the integrator.
-        self._int_theta = I0 if I0 - I0 == 0.0 else 0.0
-        self._th_prev = state.theta if state.theta - state.theta == 0.0 else 0.0
-        self._bias = 0.0
-
-    def set_target(self, state: PlantState, target: float) -> None:
-        """New p_d while running: keep int(theta) (decision 4)."""
-        self.target = target
-
-    def update(self, state: PlantState, dt: float) -> float:
-        x, v, th, w = state
-        lam = self._lam
-        I = self._int_theta
-        if dt > 0.0:
-            I_new = I + 0.5 * dt * (th + self._th_prev)
-            if I_new - I_new == 0.0:  # finite
-                I = self._int_theta = I_new
-        if th - th == 0.0:
-            self._th_prev = th
-        xi = v - lam * th  # eq. (35)
-        int_xi = x - lam * I  # decision 1
-        f_rx = self._f0 * math.tanh(v / self._eps) - self._krx * abs(v) * v  # eq. (3)
-        b = self._transfer(dt) if self._bias else 0.0
-        f = (
-            -self._kp * (int_xi - self.target)  # eq. (34)
-            - self._kxi * xi
-            + lam * self._m * w
-            + f_rx
-            + b
-        )
-        self._rec = (xi, int_xi, I, f_rx, b)
-        return f
-
-    def record(self) -> tuple[float, ...]:
-        return self._rec
+    Record = ECCRecord
+    constants = staticmethod(constants)
+    start = staticmethod(start)
+    step = staticmethod(step)

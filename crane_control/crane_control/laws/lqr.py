@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import math
+from typing import NamedTuple
 
 import numpy as np
 
 from crane_control.laws.base import GainSpec
 from crane_control.laws.common import TRANSFER_TAU, CachedLaw, check_option
-from crane_sim.model import CraneParams, PlantState
+from crane_sim.model import CraneParams, friction_rx
 
 
 def linearised_model(plant: CraneParams) -> tuple[np.ndarray, np.ndarray]:
@@ -75,6 +75,41 @@ def lqr_gains(plant: CraneParams, Q, R: float) -> tuple[float, float, float, flo
     return (float(k[0]), float(k[1]), float(k[2]), float(k[3]))
 
 
+class LQRRecord(NamedTuple):
+    """What an LQR step records."""
+
+    e_x_m: float  # x - p_d [m]
+    f_rx_n: float  # nominal friction compensation f_rx of eq. (3) [N]
+
+
+def constants(gains, plant) -> tuple:
+    """(k1, k2, k3, k4, f0rx, epsilon, k_rx): the gains in use (decision 2) and the
+    nominal friction of eq. (3)."""
+    if gains["synthesize"] == 1.0:
+        k = lqr_gains(
+            plant,
+            [gains["q_x"], gains["q_xdot"], gains["q_theta"], gains["q_thetadot"]],
+            gains["r"],
+        )
+    else:
+        k = (gains["k1"], gains["k2"], gains["k3"], gains["k4"])
+    return (*k, plant.friction_coulomb, plant.friction_epsilon, plant.friction_k_rx)
+
+
+def start(state, target, c):
+    """Stateless (decision 3)."""
+    return ()
+
+
+def step(state, dt, target, c, z):
+    """One step of eq. (33): (F [N], z, record of :class:`LQRRecord`)."""
+    x, v, th, w = state
+    k1, k2, k3, k4, f0rx, eps, k_rx = c
+    e = x - target
+    f_rx = friction_rx(v, f0rx, eps, k_rx)  # eq. (3), nominal parameters
+    return -k1 * e - k2 * v - k3 * th - k4 * w + f_rx, z, (e, f_rx)  # eq. (33)
+
+
 class LQRLaw(CachedLaw):
     r"""Linear state feedback with friction compensation, eq. (33) (the paper's ref. [20]).
 
@@ -125,7 +160,7 @@ class LQRLaw(CachedLaw):
         GainSpec("r", 0.1, "1/N^2", "LQR weight on F^2", 1e-6, 1e8),
         TRANSFER_TAU,
     )
-    labels = ("e_x_m", "f_rx_n", "f_transfer_n")
+    Record = LQRRecord
 
     @classmethod
     def validate(cls, gains):
@@ -138,41 +173,11 @@ class LQRLaw(CachedLaw):
             )
         return ""
 
-    def __init__(self, gains=None, plant=None) -> None:
-        self._rec = (0.0,) * len(self.labels)
-        self._k = (35.0, 20.0, -10.0, -5.4)
-        super().__init__(gains, plant)
-
-    def _cache(self) -> None:
-        g = self.gains
-        if g["synthesize"] == 1.0:
-            self._k = lqr_gains(
-                self.plant, [g["q_x"], g["q_xdot"], g["q_theta"], g["q_thetadot"]], g["r"]
-            )
-        else:
-            self._k = (g["k1"], g["k2"], g["k3"], g["k4"])
+    constants = staticmethod(constants)
+    start = staticmethod(start)
+    step = staticmethod(step)
 
     @property
     def effective_gains(self) -> tuple[float, float, float, float]:
         """(k1, k2, k3, k4) in use: Table I's (or the set ones), or the synthesised ones."""
-        return self._k
-
-    def reset(self, state: PlantState, target: float) -> None:
-        self.target = target
-        self._bias = 0.0
-
-    def set_target(self, state: PlantState, target: float) -> None:
-        self.target = target
-
-    def update(self, state: PlantState, dt: float) -> float:
-        x, v, th, w = state
-        k1, k2, k3, k4 = self._k
-        e = x - self.target
-        f_rx = self._f0 * math.tanh(v / self._eps) - self._krx * abs(v) * v  # eq. (3)
-        b = self._transfer(dt) if self._bias else 0.0
-        f = -k1 * e - k2 * v - k3 * th - k4 * w + f_rx + b  # eq. (33)
-        self._rec = (e, f_rx, b)
-        return f
-
-    def record(self) -> tuple[float, ...]:
-        return self._rec
+        return self._c[:4]

@@ -2,9 +2,34 @@
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 from crane_control.laws.base import GainSpec
 from crane_control.laws.common import TRANSFER_TAU, CachedLaw
-from crane_sim.model import PlantState
+
+
+class PDRecord(NamedTuple):
+    """What a PD step records."""
+
+    e_x_m: float  # x - p_d [m]
+
+
+def constants(gains, plant) -> tuple:
+    """(k_p, k_d, k_theta, k_omega)."""
+    return (gains["k_p"], gains["k_d"], gains["k_theta"], gains["k_omega"])
+
+
+def start(state, target, c):
+    """Stateless."""
+    return ()
+
+
+def step(state, dt, target, c, z):
+    """F = -k_p (x - p_d) - k_d x_dot - k_theta theta - k_omega theta_dot."""
+    x, v, th, w = state
+    kp, kd, kth, kw = c
+    e = x - target
+    return -kp * e - kd * v - kth * th - kw * w, z, (e,)
 
 
 class PDLaw(CachedLaw):
@@ -30,30 +55,7 @@ class PDLaw(CachedLaw):
         GainSpec("k_omega", -5.0, "N s/rad", "swing rate gain", -1e4, 1e4),
         TRANSFER_TAU,
     )
-    labels = ("e_x_m", "f_transfer_n")
-
-    def __init__(self, gains=None, plant=None) -> None:
-        self._rec = (0.0, 0.0)
-        super().__init__(gains, plant)
-
-    def _cache(self) -> None:
-        g = self.gains
-        self._kp, self._kd, self._kth, self._kw = g["k_p"], g["k_d"], g["k_theta"], g["k_omega"]
-
-    def reset(self, state: PlantState, target: float) -> None:
-        self.target = target
-        self._bias = 0.0
-        self._rec = (state.x - target, 0.0)
-
-    def set_target(self, state: PlantState, target: float) -> None:
-        self.target = target
-
-    def update(self, state: PlantState, dt: float) -> float:
-        x, v, th, w = state
-        e = x - self.target
-        b = self._transfer(dt) if self._bias else 0.0
-        self._rec = (e, b)
-        return -self._kp * e - self._kd * v - self._kth * th - self._kw * w + b
-
-    def record(self) -> tuple[float, ...]:
-        return self._rec
+    Record = PDRecord
+    constants = staticmethod(constants)
+    start = staticmethod(start)
+    step = staticmethod(step)

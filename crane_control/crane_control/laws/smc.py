@@ -3,10 +3,64 @@
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 from crane_control.laws.base import GainSpec
 from crane_control.laws.common import TRANSFER_TAU, CachedLaw
-from crane_sim.model import PlantState
+from crane_sim.model import friction_rx
+
+
+class SMCRecord(NamedTuple):
+    """What a sliding-mode step records."""
+
+    s11_mps: float  # the surface s11 of eq. (36) [m/s]
+    f_rx_n: float  # nominal friction compensation f_rx of eq. (3) [N]
+
+
+def constants(gains, plant) -> tuple:
+    """(lambda_11, lambda_21, alpha_21, k_s, m_x, m_p, l, g, alpha_21 g / l, f0rx,
+    epsilon, k_rx), nominal plant (decision 2)."""
+    a21 = gains["alpha_21"]
+    p = plant
+    return (
+        gains["lambda_11"],
+        gains["lambda_21"],
+        a21,
+        gains["k_s"],
+        p.trolley_mass,
+        p.payload_mass,
+        p.cable_length,
+        p.gravity,
+        a21 * p.gravity / p.cable_length,
+        p.friction_coulomb,
+        p.friction_epsilon,
+        p.friction_k_rx,
+    )
+
+
+def start(state, target, c):
+    """Stateless (decision 4)."""
+    return ()
+
+
+def step(state, dt, target, c, z):
+    """One step of eq. (36), sign-corrected: (F [N], z, record of :class:`SMCRecord`)."""
+    x, v, th, w = state
+    l11, l21, a21, ks, mx, mp, l, g, a21g_l, f0rx, eps, k_rx = c
+    sn, cs = math.sin(th), math.cos(th)
+    s11 = v + l11 * (x - target) + a21 * w + l21 * th  # eq. (36)
+    den = l - a21 * cs
+    f_rx = friction_rx(v, f0rx, eps, k_rx)  # eq. (3), nominal parameters
+    if not den > 1e-9 * l:  # decision 3
+        return math.nan, z, (s11, f_rx)
+    cc = (mx + mp * sn * sn) * l / den
+    f = (
+        -cc * ks * math.tanh(s11)  # eq. (36), reaching sign corrected
+        - mp * sn * (g * cs + l * w * w)
+        - cc * (l11 * v + l21 * w - a21g_l * sn)
+        + f_rx  # friction compensation, as in (33)-(34)
+    )
+    return f, z, (s11, f_rx)
 
 
 class SMCLaw(CachedLaw):
@@ -94,54 +148,7 @@ class SMCLaw(CachedLaw):
         GainSpec("k_s", 1.3, "m/s^2", "reaching gain, ds11/dt = -k_s tanh(s11)", 0.0, 1e3),
         TRANSFER_TAU,
     )
-    labels = ("s11_mps", "f_rx_n", "f_transfer_n")
-
-    def __init__(self, gains=None, plant=None) -> None:
-        self._rec = (0.0,) * len(self.labels)
-        super().__init__(gains, plant)
-
-    def _cache(self) -> None:
-        g = self.gains
-        p = self.plant
-        a21 = g["alpha_21"]
-        self._c = (
-            g["lambda_11"],
-            g["lambda_21"],
-            a21,
-            g["k_s"],
-            p.trolley_mass,
-            p.payload_mass,
-            p.cable_length,
-            p.gravity,
-            a21 * p.gravity / p.cable_length,
-        )
-
-    def reset(self, state: PlantState, target: float) -> None:
-        self.target = target
-        self._bias = 0.0
-
-    def set_target(self, state: PlantState, target: float) -> None:
-        self.target = target
-
-    def update(self, state: PlantState, dt: float) -> float:
-        x, v, th, w = state
-        l11, l21, a21, ks, mx, mp, l, g, a21g_l = self._c
-        sn, cs = math.sin(th), math.cos(th)
-        s11 = v + l11 * (x - self.target) + a21 * w + l21 * th  # eq. (36)
-        den = l - a21 * cs
-        f_rx = self._f0 * math.tanh(v / self._eps) - self._krx * abs(v) * v  # eq. (3)
-        b = self._transfer(dt) if self._bias else 0.0
-        self._rec = (s11, f_rx, b)
-        if not den > 1e-9 * l:  # decision 3
-            return math.nan
-        c = (mx + mp * sn * sn) * l / den
-        return (
-            -c * ks * math.tanh(s11)  # eq. (36), reaching sign corrected
-            - mp * sn * (g * cs + l * w * w)
-            - c * (l11 * v + l21 * w - a21g_l * sn)
-            + f_rx  # friction compensation, as in (33)-(34)
-            + b
-        )
-
-    def record(self) -> tuple[float, ...]:
-        return self._rec
+    Record = SMCRecord
+    constants = staticmethod(constants)
+    start = staticmethod(start)
+    step = staticmethod(step)
