@@ -24,9 +24,11 @@ Phases, in this order (each ROS phase measures ``--duration`` seconds after a wa
     The same two set-ups with every node on one executor in one process
     (``bench_floor.py inprocess`` and ``python -m crane_control.bringup``).
 ``offline``
-    Real-time factor of one 20 s APD-SMC run of ``crane_control.simulate`` (median of 7
-    after a warm-up run) and the wall time of a 1000-run ``simulate_apdsmc_batch`` over a
-    40 x 25 grid of payload mass and cable length.
+    Real-time factor of one 20 s APD-SMC run of ``crane_control.simulate`` on its
+    compiled path (median of 7 after a warm-up run that compiles; the plain Python path's
+    factor is reported beside it) and the wall time of a 1000-run ``simulate_batch`` of
+    APD-SMC over a 40 x 25 grid of payload mass and cable length (after a one-run batch
+    that compiles; the compile times are reported too).
 
 The JSON file (``--json``) is nested: ``{"floor": {"rtt_p50_us": ...}, "suite":
 {"cpu_pct": {"sim": ...}}, ...}``, so the dotted key ``suite.cpu_pct.sim`` is
@@ -410,28 +412,43 @@ def add_wake_share(data: dict) -> None:
 def run_offline(repeats: int = 7) -> dict:
     import numpy as np
 
-    from crane_control.batch import simulate_apdsmc_batch
+    from crane_control.batch import plant_grid, simulate_batch
     from crane_control.laws import LAWS
     from crane_control.simulate import simulate
 
     duration = 20.0
-    simulate(LAWS["apdsmc"](), duration=duration)  # warm-up (imports, caches)
-    walls = []
-    for _ in range(repeats):
-        law = LAWS["apdsmc"]()
-        t = time.perf_counter()
-        simulate(law, duration=duration)
-        walls.append(time.perf_counter() - t)
-    med = statistics.median(walls)
+
+    def median_wall(compiled: bool) -> tuple[float, list[float]]:
+        walls = []
+        for _ in range(repeats):
+            law = LAWS["apdsmc"]()
+            t = time.perf_counter()
+            simulate(law, duration=duration, compiled=compiled)
+            walls.append(time.perf_counter() - t)
+        return statistics.median(walls), walls
+
+    t = time.perf_counter()
+    simulate(LAWS["apdsmc"](), duration=duration, compiled=True)  # warm-up: compiles
+    compile_s = time.perf_counter() - t
+    med, walls = median_wall(True)
+    simulate(LAWS["apdsmc"](), duration=duration)  # warm-up of the plain path
+    med_plain, _ = median_wall(False)
     m, length = np.meshgrid(np.linspace(0.5, 2.5, 40), np.linspace(0.4, 1.2, 25))
+    plants = plant_grid(m.ravel(), length.ravel())
+    t = time.perf_counter()
+    simulate_batch(LAWS["apdsmc"](), plants[:1], duration=0.01)  # compiles the batch
+    batch_compile_s = time.perf_counter() - t
     t, c = time.perf_counter(), time.process_time()
-    simulate_apdsmc_batch(m.ravel(), length.ravel(), duration=duration)
+    simulate_batch(LAWS["apdsmc"](), plants, duration=duration)
     wall, cpu = time.perf_counter() - t, time.process_time() - c
     return {
         "realtime_factor": duration / med,
         "realtime_factor_best": duration / min(walls),
         "run20s_ms_median": 1e3 * med,
         "run20s_ms_all": [round(1e3 * w, 1) for w in walls],
+        "realtime_factor_plain": duration / med_plain,
+        "compile_s": compile_s,
+        "batch_compile_s": batch_compile_s,
         "batch1000_s": wall,
         "batch1000_cpu_s": cpu,
     }
@@ -534,8 +551,10 @@ def table(data: dict) -> str:
     if off:
         lines.append(
             f"offline: real-time factor {off['realtime_factor']:.0f} (one 20 s APD-SMC run, "
-            f"median {off['run20s_ms_median']:.1f} ms of {off['run20s_ms_all']}); "
-            f"1000-run batch {off['batch1000_s']:.2f} s wall ({off['batch1000_cpu_s']:.2f} s CPU)"
+            f"compiled, median {off['run20s_ms_median']:.1f} ms of {off['run20s_ms_all']}; "
+            f"plain Python {off['realtime_factor_plain']:.0f}; compiling "
+            f"{off['compile_s']:.2f} s); 1000-run batch {off['batch1000_s']:.2f} s wall "
+            f"({off['batch1000_cpu_s']:.2f} s CPU; compiling {off['batch_compile_s']:.2f} s)"
         )
     return "\n".join(lines)
 

@@ -57,7 +57,8 @@ def assert_equal_runs(comp, plain, law_c, law_p):
     assert comp.counters == plain.counters
     assert (comp.target, comp.law) == (plain.target, plain.law)
     # the law is left as the loop leaves it (a caller may read P_hat or run on)
-    assert close(law_c._z, law_p._z) and close(law_c.record(), law_p.record())
+    assert close(law_c.internal_state, law_p.internal_state)
+    assert close(law_c.record(), law_p.record())
     assert law_c.target == law_p.target
 
 

@@ -1,7 +1,9 @@
 """The pure core (model, laws, metrics) never imports rclpy or message packages."""
 
+import re
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -42,3 +44,43 @@ def test_pure_module_imports_no_ros(module):
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, f"{module} pulls in {r.stdout.strip()} {r.stderr[-500:]}"
+
+
+PLAIN_PATH = [
+    "crane_control.laws",
+    "crane_control.loop",
+    "crane_control.simulate",
+    "crane_sim.plant",
+]
+
+
+@pytest.mark.parametrize("module", PLAIN_PATH)
+def test_the_plain_path_never_loads_numba(module):
+    """The nodes run the laws and the model as plain Python: numba (and its start-up cost)
+    is loaded only by the compiled path."""
+    code = (
+        f"import sys, importlib; importlib.import_module({module!r}); "
+        "sys.exit(1 if 'numba' in sys.modules else 0)"
+    )
+    assert subprocess.run([sys.executable, "-c", code]).returncode == 0
+
+
+def test_the_friction_of_eq_3_is_written_once_in_production_code():
+    """f_rx = f0rx tanh(x'/eps) - k_rx |x'| x' appears in crane_sim.model.friction_rx only;
+    every other user calls it."""
+    root = Path(__file__).resolve().parents[1]
+    pattern = re.compile(r"tanh\(.*\).*abs\(")
+    hits = [
+        f"{path.relative_to(root)}:{i}"
+        for pkg in ("crane_sim", "crane_control", "crane_msgs_py", "scripts")
+        for path in sorted((root / pkg).rglob("*.py"))
+        for i, line in enumerate(path.read_text().splitlines(), 1)
+        if pattern.search(line)
+    ]
+    assert hits == ["crane_sim/crane_sim/model.py:" + str(_friction_line(root))], hits
+
+
+def _friction_line(root: Path) -> int:
+    lines = (root / "crane_sim/crane_sim/model.py").read_text().splitlines()
+    found = [i for i, line in enumerate(lines, 1) if "# eq. (3)" in line and "tanh" in line]
+    return found[0] if found else -1

@@ -78,7 +78,8 @@ def simulate_batch(
     final = np.empty((len(pcs), 6))
     rec = np.empty((len(pcs), len(fields)))
     state = tuple(float(v) for v in start)
-    batch(law._c, loop.target, state, n, dt, dt_law, loop.max_force, np.array(pcs), final, rec)
+    c, pcs_a = law.run_constants, np.array(pcs)
+    batch(c, loop.target, state, n, dt, dt_law, loop.max_force, pcs_a, final, rec)
     record = {lab: rec[:, i].copy() for i, lab in enumerate(fields)}
     record["f_transfer_n"] = np.zeros(len(pcs))  # no law switch: no transfer bias
     return BatchResult(*(final[:, i].copy() for i in range(6)), record=record)

@@ -46,7 +46,7 @@ def jit(fn: Callable) -> Callable:
             glob[name] = jit(obj)
     clone = types.FunctionType(fn.__code__, glob, fn.__name__, fn.__defaults__, fn.__closure__)
     clone.__module__, clone.__qualname__ = fn.__module__, fn.__qualname__
-    done = _JITTED[fn] = njit(clone)
+    done = _JITTED[fn] = njit(error_model="numpy")(clone)
     return done
 
 
@@ -100,7 +100,7 @@ def kernels(law_type: type) -> tuple[Callable, Callable]:
                     d = dt_law
         return state, z, r, max_th, max_f, raw
 
-    run_j = njit(run)
+    run_j = njit(error_model="numpy")(run)
 
     def batch(c, target, state, n, dt, dt_law, max_force, pcs, final, rec):
         f_d = np.zeros(max(n, 1))
@@ -115,5 +115,5 @@ def kernels(law_type: type) -> tuple[Callable, Callable]:
             for j in range(n_rec):
                 rec[i, j] = r[j]
 
-    found = _KERNELS[key] = (run_j, njit(parallel=True)(batch))
+    found = _KERNELS[key] = (run_j, njit(parallel=True, error_model="numpy")(batch))
     return found

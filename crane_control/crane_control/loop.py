@@ -225,8 +225,11 @@ class ControlLoop:
         r = self._result
         r.dt = dt
         r.force_raw = raw
-        force = command_force(raw, self.max_force)
-        if raw - raw != 0.0:  # nan or +-inf: 0 N was sent
+        m = self.max_force
+        # The common case, inside the limits (so finite), is sent as it is; the rest goes
+        # through command_force, the rule the compiled path shares.
+        force = raw if -m <= raw <= m else command_force(raw, m)
+        if raw - raw != 0.0:  # nan or +-inf: 0 N is sent
             c.nonfinite_forces += 1
             r.nonfinite = True
             r.new_nonfinite_episode = not self._nonfinite

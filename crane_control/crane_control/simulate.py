@@ -157,13 +157,13 @@ def _run_compiled(law, loop, plant, n, dt, dt_ns, start, payload_force) -> Traje
             f_d[k] = payload_force(k * dt)
     traj = np.empty((n + 1, 6))
     rec = np.empty((n + 1, len(law.Record._fields)))
-    c, target = law._c, loop.target
+    c, target = law.run_constants, loop.target
     state = (float(start[0]), float(start[1]), float(start[2]), float(start[3]))
     pc = plant_constants(plant)
     _, z, r, _, _, _ = run(
         c, target, state, n, dt, dt_ns * 1e-9, loop.max_force, pc, f_d, traj, rec
     )
-    law.target, law._z, law._rec, law._bias = target, z, tuple(r), 0.0
+    law.restore(target, z, r)
     loop.counters = _counters(traj[:, 4], traj[:, 5])
     record = {lab: rec[:, i] for i, lab in enumerate(law.Record._fields)}
     record["f_transfer_n"] = np.zeros(n + 1)  # no law switch: no transfer bias

@@ -109,10 +109,12 @@ class CachedLaw(ControlLaw):
     ) -> None:
         self.plant = plant if plant is not None else CraneParams()
         self._bias = 0.0  # [N] transfer bias still applied
+        self._bias_rec = (0.0,)  # the same, as the record's last field
         self._tau = float(TRANSFER_TAU.default)
         self._c: tuple = ()
         self._z: tuple = ()
         self._rec: tuple = (0.0,) * (len(self.labels) - 1)
+        self._step = self.step  # an instance attribute: one look-up less per update
         super().__init__(gains, plant)
         self._gains_changed()
         self._z = self.start(REST, 0.0, self._c)
@@ -120,7 +122,7 @@ class CachedLaw(ControlLaw):
     def _gains_changed(self) -> None:
         self._tau = float(self.gains.get("transfer_tau", 0.0))
         if self._tau <= 0.0:
-            self._bias = 0.0
+            self._set_bias(0.0)
         self._c = self.constants(self.gains, self.plant)
         self._refresh()
 
@@ -154,20 +156,36 @@ class CachedLaw(ControlLaw):
         """New move: the law's ``start`` state, no transfer bias."""
         self.target = target
         self._z = self.start(state, target, self._c)
-        self._bias = 0.0
+        self._set_bias(0.0)
 
     def set_target(self, state: PlantState, target: float) -> None:
         """New p_d while running: the law's state is kept (see each law's docstring)."""
         self.target = target
 
     def update(self, state: PlantState, dt: float) -> float:
-        f, self._z, self._rec = self.step(state, dt, self.target, self._c, self._z)
+        f, self._z, self._rec = self._step(state, dt, self.target, self._c, self._z)
         if self._bias:
             return f + self._transfer(dt)
         return f
 
     def record(self) -> tuple[float, ...]:
-        return (*self._rec, self._bias)
+        return self._rec + self._bias_rec
+
+    @property
+    def run_constants(self) -> tuple:
+        """``c``: what ``constants`` gave for the current gains and nominal plant."""
+        return self._c
+
+    @property
+    def internal_state(self) -> tuple:
+        """``z``: the law's integrators and estimates after the last update."""
+        return self._z
+
+    def restore(self, target: float, z: tuple, record: tuple) -> None:
+        """Leave the law as a run of ``step`` that ended in ``z`` with ``record`` (without
+        the bias field) leaves it, with no transfer bias: the compiled path's hand-back."""
+        self.target, self._z, self._rec = target, tuple(z), tuple(record)
+        self._set_bias(0.0)
 
     def named_record(self) -> dict[str, float]:
         """The last update's record by label (``labels``), for reading and tests."""
@@ -184,8 +202,12 @@ class CachedLaw(ControlLaw):
             b *= math.exp(-dt / self._tau)
             if abs(b) < _BIAS_NEGLIGIBLE:
                 b = 0.0
-            self._bias = b
+            self._set_bias(b)
         return b
+
+    def _set_bias(self, b: float) -> None:
+        self._bias = b
+        self._bias_rec = (b,)
 
     @property
     def transfer_bias(self) -> float:
@@ -200,5 +222,5 @@ class CachedLaw(ControlLaw):
         if self._tau > 0.0 and math.isfinite(last_force):
             f0 = self.update(state, 0.0)
             if math.isfinite(f0):
-                self._bias = last_force - f0
+                self._set_bias(last_force - f0)
                 self.update(state, 0.0)  # the record shows the bias from the start
