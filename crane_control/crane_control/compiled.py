@@ -10,11 +10,12 @@ own function: the first sample starts the move with dt = 0, a non-finite output 
 0 N and restarts the law on the next sample, every force goes through ``command_force``.
 ``test/test_compiled.py`` holds this path equal to the plain one (1e-12, every law).
 
-numba is imported only here, so the nodes never load it. Compiling a law costs about
-1-3 s per process (docs/performance.md); the kernels are kept per law class for the
-process. There is no on-disk cache (decision in docs/decisions.md): numba's cache does
-not notice a change in a called function of another file, so a stale kernel could
-silently differ from the plain path.
+numba is imported only here, so the nodes never load it. A law's kernels are compiled
+once per process and kept per law class (cost: docs/performance.md). There is no on-disk
+cache (docs/decisions.md): numba's cache does not notice a change in a called function of
+another file, so a stale kernel could silently differ from the plain path. Divisions use
+numba's ``error_model="numpy"`` (no zero check): none can be by zero for validated
+parameters.
 """
 
 from __future__ import annotations

@@ -86,11 +86,11 @@ def simulate(
         set between two lock-step samples does in the node.
     compiled : bool
         Run the law's and the model's own functions compiled by numba
-        (:mod:`crane_control.compiled`): the same Trajectory to 1e-12, about 20 times
-        faster once compiled (compiling costs ~1-3 s per law and process). It applies to
-        a law written as ``start``/``step`` functions, without ``before_step``, with a
-        sample period the loop integrates (``dt <= max_gap``); elsewhere the plain loop
-        runs.
+        (:mod:`crane_control.compiled`): the same Trajectory to 1e-12, many times faster
+        once compiled, at a compile cost once per law and process (docs/performance.md).
+        It applies to a law written as ``start``/``step`` functions, without
+        ``before_step``, with a sample period the loop integrates (``dt <= max_gap``);
+        elsewhere the plain loop        runs.
 
     A law that raises propagates its exception (``catch_law_errors=False``), so a law bug
     is a traceback here, not a silent 0 N. If ``before_step`` switches the law, ``record``

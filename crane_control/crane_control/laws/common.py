@@ -69,8 +69,8 @@ class CachedLaw(ControlLaw):
 
     ``Record`` is a NamedTuple naming the record's fields with their units; ``labels`` is
     derived from it (plus ``f_transfer_n``, the bias below). ``step`` returns a plain
-    tuple in that order rather than a ``Record``: building a NamedTuple costs about
-    0.4 us per step, a third of an APD-SMC update (docs/decisions.md). The functions are
+    tuple in that order rather than a ``Record``: building a NamedTuple per step is too
+    costly on the node's path (docs/decisions.md). The functions are
     plain Python: the controller node calls them directly, and the offline fast path
     (:mod:`crane_control.compiled`) compiles the very same functions.
 
