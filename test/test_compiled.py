@@ -200,5 +200,5 @@ def test_bad_batch_input_is_refused_with_a_reason(plants, kw, reason):
 def test_plant_grid_refuses_unequal_or_invalid_pairs():
     with pytest.raises(ValueError, match="equal length"):
         plant_grid([1.0, 2.0], [0.7])
-    with pytest.raises(ValueError, match="payload_mass must be > 0"):
+    with pytest.raises(ValueError, match="payload_mass must be >= "):
         plant_grid([-2.0], [0.7])
