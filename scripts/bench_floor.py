@@ -6,10 +6,10 @@ and compares the suite to it.
 
 - ``ping`` plays the plant: paced exactly like the simulator's realtime mode (the
   :func:`crane_msgs_py.runtime.run_nodes` loop calls the simulator's
-  :class:`crane_sim.sim_node.RealtimePacer` on a :class:`crane_sim.plant.SampleClock`),
+  :class:`crane_sim.pacing.RealtimePacer` on a :class:`crane_sim.pacing.SampleClock`),
   one ``JointState`` per step built by the simulator's ``JointStateWriter`` on
   ``CONTROL_QOS``; it times the answers with the simulator's own
-  :class:`crane_sim.plant.AnswerTiming`, so the figures mean exactly what the suite's do.
+  :class:`crane_sim.pacing.AnswerTiming`, so the figures mean exactly what the suite's do.
 - ``echo`` plays the controller: every ``JointState`` (deserialised by rclpy, as the
   controller's is) is answered with one ``Float64``.
 - Both run through :func:`crane_msgs_py.runtime.run_nodes` (EventsExecutor, the suite's
@@ -41,8 +41,15 @@ from crane_msgs_py import topics
 from crane_msgs_py.convert import JointStateWriter
 from crane_msgs_py.qos import CONTROL_QOS
 from crane_msgs_py.runtime import PolledSubscription, run_nodes
-from crane_sim.plant import DEFAULT_TICKS_PER_STEP, AnswerTiming, SampleClock, SettleGate
-from crane_sim.sim_node import CATCH_UP_STEPS_PER_TICK, EVENT_LATENCY_S, RealtimePacer
+from crane_sim.pacing import (
+    CATCH_UP_STEPS_PER_TICK,
+    EVENT_LATENCY_S,
+    AnswerTiming,
+    RealtimePacer,
+    SampleClock,
+    SettleGate,
+)
+from crane_sim.settings import DEFAULT_TICKS_PER_STEP
 
 SETTLE_S = 0.25
 """After both directions matched, wait this long before the first sample (as lock-step)."""

@@ -12,7 +12,7 @@ from crane_control.driver_core import DriverConfig
 from crane_control.laws import LAWS
 from crane_control.paramfiles import check_files
 from crane_sim.model import PARAM_UNITS, CraneParams, case3_disturbance, validate_params
-from crane_sim.plant import validate_settings
+from crane_sim.settings import validate_settings
 
 from helpers import ROOT
 

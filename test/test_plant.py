@@ -1,12 +1,12 @@
 """The simulator's pure stepping class: hold, command timeout, disturbance, kick, reset."""
 
-import itertools
 import math
 import re
 
 import pytest
 
 from crane_sim.model import (
+    PARAM_UNITS,
     REST,
     CraneParams,
     PayloadPulse,
@@ -15,7 +15,8 @@ from crane_sim.model import (
     rk4_step,
     simulate_open_loop,
 )
-from crane_sim.plant import Plant, SampleClock, SettleGate, validate_settings
+from crane_sim.plant import Plant
+from crane_sim.settings import SETTINGS
 
 DT = 1e-3
 P = CraneParams()
@@ -215,147 +216,32 @@ def test_the_plant_refuses_bad_construction_with_a_reason(kwargs, reason):
         Plant(**kwargs)
 
 
-CURRENT = {"disturbance_start": 8.0, "disturbance_end": 9.0, "mode": "realtime"}
+def node_defaults(**changes):
+    """The crane_sim node's parameter values at start (its tables' defaults), changed."""
+    values = {s.name: s.default for s in SETTINGS}
+    values.update({name: float(getattr(P, name)) for name in PARAM_UNITS})
+    values.update(changes)
+    return values
 
 
-@pytest.mark.parametrize(
-    "proposed, reason",
-    [
-        ({"cable_length": 0.0}, "cable_length must be >= 0.05 and <= 20 m, got 0.0"),
-        ({"payload_mass": -1.0}, "payload_mass must be >= 0.01 and <= 1000 kg"),
-        ({"rate": 0.0}, "rate must be >= 1 and <= 10000 Hz"),
-        ({"rate": 1e9}, "rate must be >= 1 and <= 10000 Hz"),
-        ({"rate": math.inf}, "rate must be finite"),
-        ({"mode": "fast"}, "mode must be one of realtime, lockstep, got 'fast'"),
-        ({"command_timeout": -1.0}, "command_timeout must be >= 0 and <= 10 s"),
-        ({"max_catch_up": -1.0}, "max_catch_up must be >= 0 and <= 10 s"),
-        ({"initial_theta": math.nan}, "initial_theta must be finite [rad]"),
-        ({"disturbance_force": math.inf}, "disturbance_force must be finite [N]"),
-        ({"disturbance_start": -1.0}, "disturbance_start must be >= 0 and <= 10000 s"),
-        ({"initial_x": 50.0}, "initial_x must be >= -10 and <= 10 m, got 50.0"),
-        ({"initial_theta": 4.0}, "initial_theta must be >= -3.14159 and <= 3.14159 rad"),
-        (
-            {"lockstep_min_subscribers": 101},
-            "lockstep_min_subscribers must be an integer >= 0 and <= 100",
-        ),
-        ({"disturbance_end": 7.0}, "disturbance_end (7 s) must be >= disturbance_start (8 s)"),
-        ({"disturbance_start": 20.0}, "disturbance_end (9 s) must be >= disturbance_start"),
-        ({"kick_theta_dot": "big"}, "kick_theta_dot must be a number [rad/s]"),
-        ({"lockstep_steps": -1}, "lockstep_steps must be an integer >= 0"),
-        ({"ticks_per_step": 0}, "ticks_per_step must be an integer >= 1"),
-    ],
-)
-def test_invalid_settings_are_refused_with_a_reason(proposed, reason):
-    assert reason in validate_settings(proposed, CURRENT)
+def test_the_plant_of_the_node_defaults_is_the_nominal_testbed_at_rest_at_1_khz():
+    plant = Plant.from_settings(node_defaults())
+    assert (plant.params, plant.dt, plant.initial, plant.command_timeout) == (P, DT, REST, 0.05)
+    assert (plant.disturbance, plant.kick_size) == (PayloadPulse(8.0, 9.0, 0.0), 0.1)
+    with pytest.raises(ValueError, match=re.escape("cable_length must be >= 0.05")):
+        Plant.from_settings(node_defaults(cable_length=0.0))
 
 
-@pytest.mark.parametrize(
-    "proposed",
-    [
-        {"cable_length": 0.6, "payload_mass": 2.05},
-        {"disturbance_start": 20.0, "disturbance_end": 21.0},  # moved in one request
-        {"disturbance_end": 8.0},  # an empty window is allowed
-        {"mode": "lockstep", "lockstep_steps": 0, "command_timeout": 0.0},
-        {"use_sim_time": True},  # not ours: accepted
-    ],
-)
-def test_valid_settings_pass(proposed):
-    assert validate_settings(proposed, CURRENT) == ""
-
-
-# --- SampleClock: stamps and realtime deadlines --------------------------------------------
-
-MS = 1_000_000  # [ns]
-
-
-def test_stamps_are_k_dt_from_the_time_base_exactly():
-    c = SampleClock(1000.0)
-    assert [c.take() for _ in range(5)] == [0, MS, 2 * MS, 3 * MS, 4 * MS]
-    c3 = SampleClock(3000.0)  # dt = 333333.33 ns: stamps never drift from k dt
-    stamps = [c3.take() for _ in range(3001)]
-    assert stamps[3000] == 1_000_000_000
-    assert {b - a for a, b in itertools.pairwise(stamps)} == {333_333, 333_334}
-
-
-def test_realtime_samples_are_due_on_their_deadlines():
-    c = SampleClock(1000.0)
-    c.start(mono_ns=10 * MS, stamp_ns=500 * MS)
-    assert c.due(10 * MS) == 1
-    assert c.take() == 500 * MS
-    assert c.due(10 * MS + MS // 2) == 0  # half a step later: nothing due
-    assert c.due(11 * MS) == 1
-    assert c.take() == 501 * MS
-    assert c.due(13 * MS + 200_000) == 2  # a late tick: samples 2 and 3
-    assert [c.take(), c.take()] == [502 * MS, 503 * MS]
-    assert c.overruns == 0 and c.max_late_ns == 1_200_000
-
-
-def test_a_backlog_is_caught_up_a_few_steps_per_tick_with_unchanged_stamps():
-    c = SampleClock(1000.0, max_catch_up_steps=250, steps_per_tick=4)
-    c.start(0, 0)
-    c.take()
-    stamps, ticks = [], 0
-    now = 100 * MS + 300_000  # a 100 ms pause: samples 1..100 are due
-    while (n := c.due(now)) > 0:
-        ticks += 1
-        assert n <= 4
-        stamps += [c.take() for _ in range(n)]
-    assert stamps == [k * MS for k in range(1, 101)]
-    assert ticks == 25 and c.overruns == 0 and c.skipped_steps == 0
-
-
-def test_a_backlog_over_max_catch_up_is_skipped_and_the_stamps_jump_to_the_clock():
-    c = SampleClock(1000.0, max_catch_up_steps=250, steps_per_tick=4)
-    c.start(mono_ns=0, stamp_ns=1_000 * MS)
-    for _ in range(3):
-        c.due(c.offset_ns(c.n))
-        c.take()
-    pause_end = 400 * MS + 500_000  # samples 3..400 due: 398 > 250
-    assert c.due(pause_end) == 1
-    assert c.overruns == 1 and c.skipped_steps == 397
-    assert c.take() == 1_000 * MS + pause_end  # the stamp tracks the clock again
-    assert c.due(pause_end + MS - 1) == 0
-    assert c.due(pause_end + MS) == 1
-    assert c.take() == 1_000 * MS + pause_end + MS  # dt apart again
-
-
-def test_the_sample_clock_refuses_a_bad_rate_and_an_unstarted_due():
-    with pytest.raises(ValueError, match="rate must be a finite rate > 0 Hz"):
-        SampleClock(0.0)
-    with pytest.raises(RuntimeError, match="before start"):
-        SampleClock(1000.0).due(0)
-
-
-def test_answer_timing_measures_round_trips_and_counts_missed_updates():
-    from crane_sim.plant import AnswerTiming
-
-    t = AnswerTiming()
-    t.published(0)
-    t.answered(150_000)  # 150 us
-    t.answered(160_000)  # a second command for the same sample is not a round trip
-    t.published(1_000_000)
-    t.published(2_000_000)  # the sample at 1 ms was never answered: one missed update
-    t.answered(2_400_000)  # 400 us
-    s = t.summary()
-    assert (s["samples"], s["answers"], s["missed_updates"]) == (3, 2, 1)
-    assert s["rtt_p50_us"] == 160.0  # upper edge of the 150-160 us bin
-    assert s["rtt_p99_us"] == 410.0
-
-
-def test_answer_timing_without_answers_reports_nan_not_zero():
-    import math
-
-    from crane_sim.plant import AnswerTiming
-
-    assert math.isnan(AnswerTiming().percentile_us(50))
-
-
-def test_the_match_gate_opens_only_after_the_match_held_for_the_settle_time():
-    gate = SettleGate(0.25)
-    assert not gate.update(False, 0.0)
-    assert not gate.update(True, 1.0)  # matched: the wait begins
-    assert not gate.update(True, 1.2)
-    assert not gate.update(False, 1.3)  # lost again: start over
-    assert not gate.update(True, 1.4)
-    assert not gate.update(True, 1.64)
-    assert gate.update(True, 1.65)  # held 0.25 s without a break
+def test_live_settings_reach_the_plant_and_a_new_initial_state_waits_for_the_reset():
+    values = node_defaults()
+    plant = Plant.from_settings(values)
+    changed = {"payload_mass": 2.05, "initial_x": 0.2, "disturbance_force": 0.5}
+    changed |= {"command_timeout": 0.0, "kick_theta_dot": -0.2}
+    values.update(changed)
+    plant.apply_settings(changed, values)
+    assert plant.params == P.with_(payload_mass=2.05)
+    assert plant.disturbance == PayloadPulse(8.0, 9.0, 0.5)
+    assert (plant.command_timeout, plant.kick_size) == (0.0, -0.2)
+    assert plant.state == REST and plant.initial == PlantState(0.2, 0.0, 0.0, 0.0)
+    plant.reset()
+    assert plant.state == PlantState(0.2, 0.0, 0.0, 0.0)

@@ -11,7 +11,7 @@ at the files before the run finds it. That is :func:`check_files`::
 
 Each node's names come from the table it declares from
 (:func:`crane_control.controller_params.parameter_names`,
-:func:`crane_sim.plant.parameter_names`, :func:`crane_control.driver_core.parameter_names`);
+:func:`crane_sim.settings.parameter_names`, :func:`crane_control.driver_core.parameter_names`);
 the logger declares its few parameters inline, so they are listed here
 (:data:`LOGGER_PARAMETERS`). ``test_paramfiles`` holds every list equal to what the live
 node declares.
@@ -27,7 +27,7 @@ import yaml
 
 from crane_control import controller_params, driver_core
 from crane_msgs_py.paramnames import RCLPY_PARAMETERS, suggestion, unknown_parameter
-from crane_sim import plant
+from crane_sim import settings
 
 LOGGER_PARAMETERS = frozenset(
     {
@@ -49,7 +49,7 @@ def node_parameters() -> dict[str, frozenset[str]]:
     """{node name: every parameter name it declares, rclpy's own included}."""
     own = {
         controller_params.NODE_NAME: controller_params.parameter_names(),
-        "crane_sim": plant.parameter_names(),
+        "crane_sim": settings.parameter_names(),
         "crane_logger": LOGGER_PARAMETERS,
         "crane_driver": driver_core.parameter_names(),
     }

@@ -2,35 +2,30 @@
 
 A thin wrapper around :class:`crane_sim.plant.Plant`: it turns ``force_command`` messages
 into held commands, decides when to step, and publishes ``joint_states`` (and ``/clock`` in
-lock-step mode) per the contract of ``crane_msgs_py``. See ``docs/sim.md``.
+lock-step mode) per the contract of ``crane_msgs_py``. Its parameters are the tables of
+:mod:`crane_sim.settings`; what it reports on ``/diagnostics`` is
+:class:`crane_sim.sim_diagnostics.SimDiagnostics`'.
 
-Modes (parameter ``mode``, read-only)
--------------------------------------
+Modes (parameter ``mode``, read-only; the details are in ``docs/sim.md``)
+-------------------------------------------------------------------------
 ``realtime``
-    Steps on the wall clock: sample ``n`` is due ``n * dt`` after the first step. Run by
-    :func:`crane_msgs_py.runtime.run_nodes` (the executables, the in-process bringup), the
-    executor loop itself waits for each deadline (:meth:`CraneSimNode.take_pacing`: one
-    wake-up per step); spun by any other executor, a steady-clock timer ticking
-    ``ticks_per_step`` times per step (default 2) makes the same decisions. The commands
-    do not go through the executor: each step takes those that arrived
-    (:class:`crane_msgs_py.runtime.PolledSubscription`, with the middleware's reception
-    time for the round trip), so an answer wakes no thread of the simulator. Behind
-    schedule (a late wake-up, a pause of the machine) the backlog is caught up as fast as
-    the controller answers, each step with its own answer, and at twice real time when no
-    answer comes (:class:`RealtimePacer`), so the average rate is the configured one. The
-    stamp of sample ``n`` is the system time of the first step plus ``n * dt``, so stamps
-    are exactly ``dt`` apart. When the
-    loop falls more than ``max_catch_up`` seconds behind (a long pause of the machine), the
-    backlog is not simulated: the plant freezes for the pause, one overrun is counted, and
-    the stamps jump by the skipped time, so they keep tracking the wall clock.
+    Steps on the wall clock: sample ``n`` is due ``n * dt`` after the first step and is
+    stamped ``n * dt`` after the system time of the first step. When run by
+    :func:`crane_msgs_py.runtime.run_nodes`, the executor loop waits for each deadline
+    (:meth:`CraneSimNode.take_pacing`: one wake-up per step); spun by any other executor, a
+    steady-clock timer makes the same decisions ``ticks_per_step`` times per step. The
+    decisions are :class:`crane_sim.pacing.RealtimePacer`'s (a backlog is caught up as fast
+    as the controller answers, each step with its own answer); the commands are taken at
+    each step (:class:`crane_msgs_py.runtime.PolledSubscription`), so an answer wakes no
+    thread of the simulator. A backlog over ``max_catch_up`` seconds is skipped (one
+    overrun; the stamps jump by the skipped time).
 ``lockstep``
     Publishes ``/clock`` and state ``k`` stamped ``1 s + k * dt``
     (:data:`crane_msgs_py.topics.LOCKSTEP_T0_NS`: not 0, which receivers drop as an unset
-    header), then waits for the
-    next ``force_command`` (the answer to state ``k``), steps with it and publishes state
-    ``k + 1``. It starts once ``lockstep_min_subscribers`` joint_states subscribers and a
-    force_command publisher are matched (plus a short settling time), runs as fast as the
-    controller answers, and after ``lockstep_steps`` steps (0 = no limit) sets
+    header), waits for the next ``force_command`` (the answer to state ``k``), steps with it
+    and publishes state ``k + 1``. It starts once ``lockstep_min_subscribers`` joint_states
+    subscribers and a force_command publisher are matched (plus a short settling time), runs
+    as fast as the controller answers, and after ``lockstep_steps`` steps (0 = no limit) sets
     :attr:`CraneSimNode.finished` so the process exits.
 """
 
@@ -39,7 +34,6 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Callable
-from dataclasses import fields
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
@@ -66,112 +60,18 @@ from crane_msgs_py.topics import (
     JOINT_STATES,
     LOCKSTEP_T0_NS,
 )
-from crane_sim.model import PARAM_RANGES, PARAM_UNITS, CraneParams, PayloadPulse, PlantState
-from crane_sim.plant import (
-    SETTINGS,
+from crane_sim.model import PARAM_RANGES, PARAM_UNITS, CraneParams
+from crane_sim.pacing import (
+    CATCH_UP_STEPS_PER_TICK,
+    EVENT_LATENCY_S,
     AnswerTiming,
-    Plant,
+    RealtimePacer,
     SampleClock,
-    Setting,
     SettleGate,
-    validate_settings,
 )
-
-CATCH_UP_STEPS_PER_TICK = 4
-"""Realtime: at most this many steps per pacing decision (a call of the loop's pacing or
-one timer tick); the catch-up rule of :data:`CATCH_UP_WAIT_NS` spaces them."""
-
-CATCH_UP_WAIT_NS = 500_000
-"""Realtime catch-up [ns]: a sample whose deadline has passed while the previous sample
-is still unanswered waits for that answer, but at most this long after the previous
-sample could go. On time (deadlines 1 ms apart) this never delays a sample; behind
-schedule (after a pause of the machine) the backlog is worked off at the round-trip rate
-with every step using its own answer, and at 1 / CATCH_UP_WAIT (2x real time) when no
-controller answers, never in one burst that would overflow depth-10 queues."""
-
-
-class RealtimePacer:
-    """When the realtime samples go out: on their deadlines, and behind schedule as fast as
-    the answers allow (:data:`CATCH_UP_WAIT_NS`).
-
-    ``pacer(now_ns)`` makes the steps that may go at ``now_ns`` (monotonic), at most
-    :data:`CATCH_UP_STEPS_PER_TICK` per call, by calling ``step(late_ns)`` (which makes and
-    publishes one step, calling ``timing.published``; ``late_ns`` is how long after its
-    deadline it began), and returns the monotonic time [ns] at which to call it again.
-    Call it again at once when an answer arrives behind schedule. A sample may go at
-    ``max(deadline, t)``, ``t`` being when the previous sample was answered, or, while it is
-    unanswered, when the previous one could go plus the wait: measured on that schedule,
-    not on when the caller woke, so a late wake-up costs no rate (the schedule is never
-    more than one wait behind the clock, so a long stall does not release a burst).
-    Shared by the simulator and ``scripts/bench_floor.py``, so the floor is paced exactly
-    like the suite.
-
-    ``take_answers(now_ns)``, when given, is called first: it takes the commands that
-    arrived since the last call (calling ``timing.answered`` with their arrival times).
-    While a sample waits for its answer behind schedule, the pacer is then due again
-    within :data:`CATCH_UP_POLL_NS`. After each call, :attr:`hold_ns` is the time to the
-    next deadline when it returned that deadline, else 0.
-    """
-
-    def __init__(
-        self,
-        clock: SampleClock,
-        timing: AnswerTiming,
-        step: Callable[[int], None],
-        wait_ns: int = CATCH_UP_WAIT_NS,
-        burst: int = CATCH_UP_STEPS_PER_TICK,
-        take_answers: Callable[[int], None] | None = None,
-    ) -> None:
-        self.clock = clock
-        self.timing = timing
-        self.step = step
-        self.take_answers = take_answers
-        self.wait_ns = wait_ns
-        self.burst = burst
-        self._could_go = 0  # [ns] when the previous sample could go
-        self.hold_ns = 0
-
-    def __call__(self, now: int) -> int:
-        if self.take_answers is not None:
-            self.take_answers(now)
-        wake = self._decide(now)
-        if not self.hold_ns and wake > now + CATCH_UP_POLL_NS:
-            wake = now + CATCH_UP_POLL_NS  # waiting for an answer: look again soon
-        return wake
-
-    def _decide(self, now: int) -> int:
-        clock, timing = self.clock, self.timing
-        self.hold_ns = 0
-        for _ in range(self.burst):
-            if not clock.due(now):
-                deadline = clock.deadline_ns()
-                self.hold_ns = deadline - now
-                return deadline
-            deadline = clock.deadline_ns()
-            if timing.pending:
-                t = self._could_go + self.wait_ns
-            else:
-                t = timing.last_answer_ns
-            t = t if t > deadline else deadline
-            if now < t:
-                return t
-            self.step(now - deadline)
-            # on the schedule, but never more than one wait behind: after a long stall
-            # the backlog must not burst out unanswered (depth-10 queues)
-            lag = now - self.wait_ns
-            self._could_go = t if t > lag else lag
-        return now  # more are due: again after one callback
-
-
-CATCH_UP_POLL_NS = 100_000
-"""Realtime, behind schedule: while a sample waits for its answer, the commands are
-looked at this often [ns] (on time they are taken at each deadline)."""
-
-EVENT_LATENCY_S = 0.01
-"""Realtime under the run_nodes loop: how long the simulator's other events (services,
-parameters, the diagnostics timer) may wait [s]; its commands do not go through the
-executor (:class:`crane_msgs_py.runtime.PolledSubscription`)."""
-
+from crane_sim.plant import Plant
+from crane_sim.settings import CRANE_DESCRIPTIONS, SETTINGS, Setting, validate_settings
+from crane_sim.sim_diagnostics import LockstepView, SimDiagnostics
 
 START_POLL_NS = 10_000_000
 """Realtime with ``start_min_subscribers``: how often the subscribers are counted before
@@ -191,19 +91,9 @@ DIAGNOSTICS_PERIOD_S = 1.0
 FINAL_ACK_TIMEOUT_S = 0.1
 """How long on_shutdown waits for subscribers to acknowledge the final sample [s]."""
 
-_CRANE_DESCRIPTIONS = {
-    "trolley_mass": "trolley mass m_x",
-    "payload_mass": "payload mass m_p (Case 1: 2.05)",
-    "cable_length": "cable length l (Case 2: 0.6)",
-    "gravity": "gravitational acceleration g",
-    "friction_coulomb": "Coulomb friction level f0rx of eq. (3)",
-    "friction_epsilon": "velocity scale eps of the tanh in eq. (3)",
-    "friction_k_rx": "quadratic friction coefficient k_rx of eq. (3)",
-}
-
 
 def _setting_descriptor(spec: Setting):
-    """The ROS descriptor of one row of :data:`crane_sim.plant.SETTINGS`."""
+    """The ROS descriptor of one row of :data:`crane_sim.settings.SETTINGS`."""
     text = spec.description
     if spec.name.startswith("initial_"):
         text += "; used from the next reset"
@@ -235,14 +125,7 @@ class CraneSimNode(Node):
         self._mode = str(v["mode"])
         self._rate = float(v["rate"])
         try:
-            self._plant = Plant(
-                CraneParams(**{f.name: float(v[f.name]) for f in fields(CraneParams)}),
-                1.0 / self._rate,
-                self._initial_state(),
-                float(v["command_timeout"]),
-                self._disturbance(),
-                float(v["kick_theta_dot"]),
-            )
+            self._plant = Plant.from_settings(v)
         except ValueError as e:
             raise StartupError(str(e)) from e
 
@@ -294,11 +177,9 @@ class CraneSimNode(Node):
             self._tick_timer = self.create_timer(
                 1.0 / (self._rate * int(v["ticks_per_step"])), self._tick, clock=self._steady
             )
-
-        self._diag_last_mono = time.monotonic()
-        self._diag_last_published = 0
-        self._diag_last_overruns = 0
-        self._diag_last_ignored = 0
+        self._diagnostics = SimDiagnostics(
+            self._mode, self._rate, self._plant, self._samples, self.timing, time.monotonic()
+        )
         self._was_timed_out: bool | None = None
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics, clock=self._steady)
         self.get_logger().info(
@@ -311,7 +192,7 @@ class CraneSimNode(Node):
     def _declare_parameters(self) -> None:
         d = CraneParams()
         declare = self.params.declare
-        for name, text in _CRANE_DESCRIPTIONS.items():
+        for name, text in CRANE_DESCRIPTIONS.items():
             lo, hi = PARAM_RANGES[name]
             declare(
                 name,
@@ -330,40 +211,13 @@ class CraneSimNode(Node):
         plant = self._plant
         if plant is None:  # still declaring
             return
-        crane = {k: float(v) for k, v in accepted.items() if k in PARAM_UNITS}
-        if crane:
-            plant.set_params(**crane)
-        if any(k.startswith("initial_") for k in accepted):
-            plant.initial = self._initial_state()
-        if any(k.startswith("disturbance_") for k in accepted):
-            plant.disturbance = self._disturbance()
-        if "command_timeout" in accepted:
-            plant.command_timeout = float(accepted["command_timeout"])
-        if "kick_theta_dot" in accepted:
-            plant.kick_size = float(accepted["kick_theta_dot"])
+        plant.apply_settings(accepted, self._values)
         if "max_catch_up" in accepted:
             self._samples.max_catch_up_steps = self._catch_up_steps(
                 float(accepted["max_catch_up"])
             )
         for k, val in accepted.items():
             self.get_logger().info(f"parameter {k} = {val!r}")
-
-    def _initial_state(self) -> PlantState:
-        v = self._values
-        return PlantState(
-            float(v["initial_x"]),
-            float(v["initial_x_dot"]),
-            float(v["initial_theta"]),
-            float(v["initial_theta_dot"]),
-        )
-
-    def _disturbance(self) -> PayloadPulse:
-        v = self._values
-        return PayloadPulse(
-            float(v["disturbance_start"]),
-            float(v["disturbance_end"]),
-            float(v["disturbance_force"]),
-        )
 
     def _catch_up_steps(self, seconds: float) -> int:
         return max(1, round(seconds * self._rate))
@@ -494,57 +348,16 @@ class CraneSimNode(Node):
     # --- diagnostics ----------------------------------------------------------------------
 
     def _publish_diagnostics(self) -> None:
-        plant = self._plant
         now = time.monotonic()
-        window = max(now - self._diag_last_mono, 1e-9)
-        rate = (self._published - self._diag_last_published) / window
-        new_overruns = self._samples.overruns - self._diag_last_overruns
-        new_ignored = plant.commands_ignored - self._diag_last_ignored
-        self._diag_last_mono = now
-        self._diag_last_published = self._published
-        self._diag_last_overruns = self._samples.overruns
-        self._diag_last_ignored = plant.commands_ignored
-        max_late_ms = self._samples.max_late_ns * 1e-6
-        self._samples.max_late_ns = 0
-
-        problems: list[str] = []
-        answer_wait = 0.0
+        lockstep = None
         if self._lockstep:
-            answer_wait = now - self._last_publish_mono
-            timeout = plant.command_timeout
-            timed_out = (
-                self._lockstep_started
-                and not self.finished
-                and timeout > 0.0
-                and answer_wait > timeout
+            lockstep = LockstepView(
+                self._lockstep_started,
+                self.finished,
+                now - self._last_publish_mono,
+                self._last_stamp_s,
             )
-            if self.finished:
-                state = "finished"
-            elif not self._lockstep_started:
-                state = "waiting for a joint_states subscriber and a force_command publisher"
-                problems.append(state)
-            else:
-                state = "running"
-            if timed_out:
-                problems.insert(
-                    0,
-                    f"command timeout: no answer to the sample stamped "
-                    f"{self._last_stamp_s:.3f} s for {answer_wait:.3g} s",
-                )
-        else:
-            timed_out = plant.timed_out
-            state = "running"
-            if timed_out:
-                age = plant.command_age
-                problems.append(
-                    "command timeout: no force_command received yet, applying 0 N"
-                    if age is None
-                    else f"command timeout: last force_command {age:.3g} s ago, applying 0 N"
-                )
-            if new_overruns:
-                problems.append(f"{new_overruns} overrun(s): backlog over max_catch_up skipped")
-        if new_ignored:
-            problems.append(f"ignored {new_ignored} non-finite force_command(s)")
+        problems, pairs, timed_out = self._diagnostics.report(now, self._published, lockstep)
         if timed_out != self._was_timed_out:
             if timed_out:
                 self.get_logger().warning("command timeout: applying 0 N")
@@ -557,35 +370,6 @@ class CraneSimNode(Node):
         status.hardware_id = "crane_sim"
         status.level = DiagnosticStatus.WARN if problems else DiagnosticStatus.OK
         status.message = "; ".join(problems) if problems else "running"
-        age = plant.command_age
-        pairs = [
-            ("mode", self._mode),
-            ("state", state),
-            ("rate_target_hz", f"{self._rate:g}"),
-            ("rate_achieved_hz", f"{rate:.1f}"),
-            ("samples_published", str(self._published)),
-            ("steps_since_reset", str(plant.steps)),
-            ("plant_time_s", f"{plant.t:.3f}"),
-            ("overruns", str(self._samples.overruns)),
-            ("skipped_steps", str(self._samples.skipped_steps)),
-            ("max_lateness_ms", f"{max_late_ms:.3f}"),
-            ("command_timeout", "true" if timed_out else "false"),
-            ("command_age_s", "none" if age is None else f"{age:.3f}"),
-            ("commands_received", str(plant.commands_received)),
-            ("commands_ignored_nonfinite", str(plant.commands_ignored)),
-            ("applied_force_n", f"{plant.applied_force():g}"),
-            ("disturbance_active", "true" if plant.disturbance_active() else "false"),
-        ]
-        if self._lockstep:
-            pairs.append(("answer_wait_s", f"{answer_wait:.3f}"))
-        tm = self.timing
-        pairs += [
-            ("rtt_p50_us", f"{tm.percentile_us(50):.0f}"),
-            ("rtt_p99_us", f"{tm.percentile_us(99):.0f}"),
-            ("missed_updates", str(tm.missed)),
-            ("missed_pct", f"{100.0 * tm.missed / max(1, tm.judged):.3f}"),
-            ("late_p99_us", f"{tm.lateness.percentile_us(99):.0f}"),
-        ]
         status.values = [KeyValue(key=k, value=val) for k, val in pairs]
         msg = DiagnosticArray()
         msg.header.stamp = self._system.now().to_msg()
