@@ -57,6 +57,7 @@ from crane_msgs_py.qos import CONTROL_QOS, DIAGNOSTICS_QOS
 from crane_msgs_py.realtime import MAX_PRIORITY, check_priority, request_fifo_for_process
 from crane_msgs_py.runtime import BackgroundPublisher, StartupError, main_for
 from crane_msgs_py.topics import DIAGNOSTICS, FORCE_COMMAND, JOINT_STATES
+from crane_sim.testbed_link import Receiver, Sender
 from crane_sim.testbed_protocol import (
     DEVICE_TO_HOST,
     Arm,
@@ -65,8 +66,6 @@ from crane_sim.testbed_protocol import (
     Heartbeat,
     Message,
     MotorCommand,
-    Receiver,
-    Sender,
     Status,
 )
 

@@ -2,6 +2,7 @@
 
 A plain Python process (no ROS): :class:`~crane_sim.testbed_device.TestbedDevice` runs
 the crane model at 1 kHz and speaks ``docs/testbed-protocol.md`` over
+(:mod:`crane_sim.fake_testbed_ports`)
 
 * a pseudo-terminal (``--pty``; ``--pty-link PATH`` makes a symlink to it), the serial
   transport of the driver (pyserial opens the pty like ``/dev/ttyUSB0``), and
@@ -44,13 +45,14 @@ import signal
 import socket
 import sys
 import time
-import tty
 from pathlib import Path
 
 from crane_msgs_py.realtime import check_priority, request_fifo
+from crane_sim.fake_testbed_ports import PtyLink, UdpLink
 from crane_sim.model import CraneParams, PlantState
 from crane_sim.testbed_device import DeviceConfig, TestbedDevice
-from crane_sim.testbed_protocol import HEADER_SIZE, HOST_TO_DEVICE, Receiver, Sender
+from crane_sim.testbed_link import Sender
+from crane_sim.testbed_protocol import HEADER_SIZE
 
 RECORD_HEADER = (
     "t_mono_s,device_time_us,x_m,x_dot_mps,theta_rad,theta_dot_radps,force_applied_n,"
@@ -58,90 +60,6 @@ RECORD_HEADER = (
 )
 MAX_CATCH_UP = 50
 """Periods run back to back after a stall; beyond this the schedule is reset [periods]."""
-
-
-class PtyLink:
-    """The device end of a pseudo-terminal: the driver opens the slave as a serial port."""
-
-    def __init__(self, link: Path | None) -> None:
-        self.master, self._slave = os.openpty()
-        tty.setraw(self._slave)  # no echo, no line editing: a binary link
-        os.set_blocking(self.master, False)
-        self.path = os.ttyname(self._slave)
-        self.link = link
-        if link is not None:
-            if link.is_symlink() or link.exists():
-                link.unlink()
-            link.symlink_to(self.path)
-        self.receiver = Receiver(HOST_TO_DEVICE, stream=True)
-        self.tx_overflow = 0  # frames not written because nobody reads the pty
-
-    def fileno(self) -> int:
-        return self.master
-
-    def read(self) -> list[bytes]:
-        try:
-            return [os.read(self.master, 4096)]
-        except (BlockingIOError, OSError):
-            return []
-
-    def send(self, data: bytes) -> None:
-        try:
-            os.write(self.master, data)
-        except (BlockingIOError, OSError):
-            self.tx_overflow += 1
-
-    def close(self) -> None:
-        if self.link is not None and self.link.is_symlink():
-            self.link.unlink()
-        os.close(self.master)
-        os.close(self._slave)
-
-
-class UdpLink:
-    """The device end of UDP: bound to 127.0.0.1, replying to the last valid host."""
-
-    def __init__(self, port: int) -> None:
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", port))
-        self.sock.setblocking(False)
-        self.port = self.sock.getsockname()[1]
-        self.peer: tuple[str, int] | None = None
-        self.receiver = Receiver(HOST_TO_DEVICE, stream=False)
-        self._pending_peer: tuple[str, int] | None = None
-        self.tx_errors = 0
-
-    def fileno(self) -> int:
-        return self.sock.fileno()
-
-    def read(self) -> list[bytes]:
-        out = []
-        for _ in range(256):
-            try:
-                data, addr = self.sock.recvfrom(2048)
-            except (BlockingIOError, InterruptedError):
-                break
-            except OSError:
-                break
-            self._pending_peer = addr
-            out.append(data)
-        return out
-
-    def accepted(self) -> None:
-        """The datagrams just read held a valid host frame: answer that address."""
-        if self._pending_peer is not None:
-            self.peer = self._pending_peer
-
-    def send(self, data: bytes) -> None:
-        if self.peer is None:
-            return
-        try:
-            self.sock.sendto(data, self.peer)
-        except OSError:
-            self.tx_errors += 1
-
-    def close(self) -> None:
-        self.sock.close()
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
