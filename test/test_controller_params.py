@@ -15,7 +15,7 @@ from crane_control.controller_params import (
     validate_config,
     validate_set,
 )
-from crane_control.driver_core import DriverConfig
+from crane_control.driver_config import DriverConfig
 from crane_control.laws import LAWS
 from crane_control.laws.lqr import LQRLaw
 from crane_sim.model import PARAM_UNITS, CraneParams

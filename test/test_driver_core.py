@@ -1,28 +1,18 @@
 """The driver's pure core: calibration, velocity, the arm state machine, watchdogs, limits.
-Time is plain floats, so every rule is checked to the microsecond without ROS."""
+Time is plain floats, so every rule is checked to the microsecond without ROS. (The velocity
+filter and the board clock alone: test_driver_calibration.py; the parameter table alone:
+test_driver_config.py.)"""
 
 from __future__ import annotations
 
-import itertools
 import math
 import random
-from dataclasses import fields
 
 import pytest
 
-from crane_control.driver_core import (
-    ARM_CONFIRM_TIMEOUT,
-    ARM_RETRY_INTERVAL,
-    DRIVER_PARAMS,
-    DeviceClock,
-    DriverConfig,
-    DriverCore,
-    Fault,
-    FilteredDerivative,
-    Mode,
-    check_param,
-    validate_config,
-)
+from crane_control.driver_config import DriverConfig
+from crane_control.driver_core import ARM_CONFIRM_TIMEOUT, ARM_RETRY_INTERVAL, DriverCore
+from crane_control.driver_faults import Fault, Mode
 from crane_sim.testbed_protocol import DeviceState, Status
 
 ARMED = int(Status.ARMED)
@@ -74,13 +64,6 @@ class Rig:
         assert self.core.mode is Mode.ARMED
 
 
-def test_the_parameter_schema_names_every_config_field_in_order():
-    assert [p.name for p in DRIVER_PARAMS] == [f.name for f in fields(DriverConfig)]
-    for p in DRIVER_PARAMS:
-        assert check_param(p.name, p.default) == "", p.name
-        assert getattr(DriverConfig(), p.name) == p.default
-
-
 # --- calibration --------------------------------------------------------------------------
 
 
@@ -114,33 +97,6 @@ def test_force_sign_flips_the_wire_force_and_the_reported_force():
 # --- velocity -----------------------------------------------------------------------------
 
 
-def test_filtered_derivative_recovers_a_ramp_slope_exactly():
-    f = FilteredDerivative(20.0)
-    for k in range(400):
-        v = f.update(0.3 * k * 1e-3 - 0.1, k * 1e-3)
-    assert v == pytest.approx(0.3, rel=1e-9)
-
-
-def test_filtered_derivative_is_about_3_db_down_at_its_cutoff():
-    fc = 20.0
-    f = FilteredDerivative(fc)
-    w = 2 * math.pi * fc
-    peak = 0.0
-    for k in range(2000):
-        t = k * 1e-3
-        v = f.update(math.sin(w * t), t)
-        if t > 1.0:
-            peak = max(peak, abs(v))
-    assert peak / w == pytest.approx(1 / math.sqrt(2), abs=0.04)
-
-
-def test_filtered_derivative_ignores_a_repeated_timestamp():
-    f = FilteredDerivative(20.0)
-    f.update(0.0, 0.0)
-    v = f.update(1.0, 0.001)
-    assert f.update(5.0, 0.001) == v
-
-
 def test_velocity_of_a_quantised_encoder_tracks_a_constant_speed():
     rig = Rig()
     speeds = []
@@ -162,36 +118,6 @@ def test_velocity_uses_the_board_clock_not_the_arrival_time():
 
 
 # --- the board clock ------------------------------------------------------------------------
-
-
-def test_board_clock_unwraps_the_u32_and_stamps_keep_its_spacing():
-    c = DeviceClock()
-    rng = random.Random(5)
-    start_us = 2**32 - 5_000  # wraps after 5 frames
-    stamps, board, raw = [], [], []
-    for k in range(400):
-        true_ns = T0_NS + k * 1_000_000
-        latency = 900_000 if k == 0 else rng.randrange(60_000, 600_000)
-        b, s, restarted = c.update((start_us + k * 1000) % 2**32, true_ns + latency)
-        assert not restarted
-        stamps.append(s - true_ns)
-        board.append(b)
-        raw.append(s)
-    spacing = [s2 - s1 for s1, s2 in itertools.pairwise(raw[200:])]
-    # 1 ms, plus at most the 200 ppm creep, except where a new minimum latency pulls back.
-    regular = [d for d in spacing if 1_000_000 <= d <= 1_000_200]
-    assert len(regular) >= 0.9 * len(spacing)
-    assert board[-1] == pytest.approx(0.399, abs=1e-12)
-    assert all(b2 > b1 for b1, b2 in itertools.pairwise(board))
-    # After a few hundred frames the stamp sits at the minimum latency, not the jitter.
-    assert 60_000 <= stamps[-1] < 80_000
-
-
-def test_stamps_strictly_increase_even_when_the_offset_drops():
-    c = DeviceClock()
-    _, s1, _ = c.update(0, T0_NS + 5_000_000)  # a very late first frame
-    _, s2, _ = c.update(1000, T0_NS + 1_000_100)  # then an early one
-    assert s2 > s1
 
 
 def test_a_board_clock_jumping_back_is_a_restart():
@@ -546,26 +472,6 @@ def test_slew_limit_bounds_the_rise_and_the_fall_of_normal_commands():
 
 
 # --- parameters -----------------------------------------------------------------------------
-
-
-@pytest.mark.parametrize(
-    "values, reason",
-    [
-        ({"counts_per_metre": 0.0}, "counts_per_metre must be > 0"),
-        ({"counts_per_radian": -3.0}, "counts_per_radian must be > 0"),
-        ({"trolley_sign": 0}, "trolley_sign must be -1 or +1"),
-        ({"swing_sign": 2}, "swing_sign must be -1 or +1"),
-        ({"trolley_zero_counts": 1.5}, "must be an integer"),
-        ({"command_timeout": math.nan}, "must be finite"),
-        ({"max_force": "fifty"}, "must be a number"),
-        ({"max_swing": 2.0}, "max_swing must be > 0 and <= 1.5708 rad"),
-        ({"velocity_cutoff_hz": 0.0}, "velocity_cutoff_hz must be > 0"),
-        ({"travel_min": 0.5, "travel_max": 0.5}, "travel_min must be < travel_max"),
-        ({"bogus": 1.0}, "unknown driver parameter 'bogus'"),
-    ],
-)
-def test_bad_parameters_are_rejected_with_a_reason(values, reason):
-    assert reason in validate_config(values)
 
 
 def test_live_changes_are_cross_checked_against_the_current_values():

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from crane_control.driver_core import DriverConfig
+from crane_control.driver_config import DriverConfig
 from crane_control.laws import LAWS
 from crane_control.paramfiles import check_files
 from crane_sim.model import PARAM_UNITS, CraneParams, case3_disturbance, validate_params

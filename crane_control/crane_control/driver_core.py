@@ -1,20 +1,17 @@
-"""Pure logic of the hardware driver: calibration, velocity estimation, arming, watchdog,
-limits. No rclpy, no I/O; time enters as plain floats [s] (host monotonic clock) and
-integer nanoseconds for stamps, so every rule below is tested without ROS or hardware.
+"""The hardware driver's decisions, without ROS: arming, watchdogs, faults, limits.
+No I/O; time enters as plain floats [s] (host monotonic clock) and integer nanoseconds for
+stamps, so every rule below is tested without ROS or hardware.
 
-The node (``crane_control.driver_node``) moves bytes and messages; this class decides
-what force the board may apply. The rules, in the order they act:
+The node (``crane_control.driver_node``) moves bytes and messages; :class:`DriverCore`
+decides what force the board may apply. Its parameters are
+:mod:`crane_control.driver_config`'s, its modes and faults
+:mod:`crane_control.driver_faults`'. The rules, in the order they act:
 
-1. **Calibration** (``counts -> SI``)::
+1. **Calibration**: encoder counts -> SI, and the force's sign on the wire
+   (:func:`crane_control.driver_calibration.counts_to_si`).
 
-       x     = trolley_sign * (trolley_counts - trolley_zero_counts) / counts_per_metre   [m]
-       theta = swing_sign   * (swing_counts   - swing_zero_counts)   / counts_per_radian  [rad]
-
-   and the force on the wire is ``force_sign * F`` (the board's applied force comes back
-   through the same sign), so a motor wired the other way round is one parameter.
-
-2. **Velocity**: backward difference on the board's own timestamps, through a
-   first-order low-pass (:class:`FilteredDerivative`, cutoff ``velocity_cutoff_hz``).
+2. **Velocity**: a low-passed backward difference on the board's own timestamps
+   (:class:`crane_control.driver_calibration.FilteredDerivative`).
 
 3. **Arming** (:class:`Mode`): the driver starts ``DISARMED`` and sends 0 N. ``arm()``
    is accepted only while a fresh, valid state arrives (a frame within
@@ -44,10 +41,18 @@ what force the board may apply. The rules, in the order they act:
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, replace
-from enum import Enum
-from typing import NamedTuple
 
+from crane_control.driver_calibration import DeviceClock, FilteredDerivative, Sample, counts_to_si
+from crane_control.driver_config import CALIBRATION_PARAMS, DriverConfig, validate_config
+from crane_control.driver_faults import (
+    STATUS_FAULTS,
+    STATUS_HINTS,
+    WATCHDOG_FAULTS,
+    DriverCounters,
+    Fault,
+    FaultRecord,
+    Mode,
+)
 from crane_sim.testbed_protocol import STATUS_STOP_BITS, DeviceState, Status
 
 ARM_CONFIRM_TIMEOUT = 0.25
@@ -55,346 +60,6 @@ ARM_CONFIRM_TIMEOUT = 0.25
 
 ARM_RETRY_INTERVAL = 0.02
 """ARM / DISARM is re-sent at this interval while the board disagrees [s]."""
-
-DEFAULT_COUNTS_PER_RADIAN = 16384.0 / (2.0 * math.pi)
-"""A 4096-line quadrature encoder on the swing axis (16384 counts/rev) [counts/rad]."""
-
-
-# --- configuration ----------------------------------------------------------------------
-
-
-@dataclass(frozen=True, slots=True)
-class DriverParam:
-    """Schema of one driver parameter; the node turns it into a ROS parameter."""
-
-    name: str
-    default: float | int
-    unit: str
-    description: str
-    lo: float
-    hi: float
-    kind: str = "float"  # "float", "int" or "sign" (an int that is -1 or +1)
-    strict_lo: bool = False
-    calibration: bool = False  # changes the meaning of the measurements: only while disarmed
-
-
-DRIVER_PARAMS: tuple[DriverParam, ...] = (
-    DriverParam(
-        "counts_per_metre", 100000.0, "counts/m", "trolley encoder scale", 0.0, 1e9,
-        strict_lo=True, calibration=True,
-    ),
-    DriverParam(
-        "counts_per_radian", DEFAULT_COUNTS_PER_RADIAN, "counts/rad", "swing encoder scale",
-        0.0, 1e9, strict_lo=True, calibration=True,
-    ),
-    DriverParam(
-        "trolley_zero_counts", 0, "counts", "trolley encoder reading at x = 0",
-        -(2**31), 2**31 - 1, kind="int", calibration=True,
-    ),
-    DriverParam(
-        "swing_zero_counts", 0, "counts", "swing encoder reading with the payload at rest",
-        -(2**31), 2**31 - 1, kind="int", calibration=True,
-    ),
-    DriverParam(
-        "trolley_sign", 1, "1", "+1 if trolley counts grow towards +x, else -1", -1, 1,
-        kind="sign", calibration=True,
-    ),
-    DriverParam(
-        "swing_sign", 1, "1", "+1 if swing counts grow with theta, else -1", -1, 1,
-        kind="sign", calibration=True,
-    ),
-    DriverParam(
-        "force_sign", 1, "1", "+1 if a positive wire force pushes the trolley to +x, else -1",
-        -1, 1, kind="sign", calibration=True,
-    ),
-    DriverParam(
-        "velocity_cutoff_hz", 20.0, "Hz", "cutoff of the velocity low-pass", 0.0, 500.0,
-        strict_lo=True,
-    ),
-    DriverParam(
-        "command_timeout", 0.02, "s", "longest gap between force_command messages while armed",
-        0.0, 10.0, strict_lo=True,
-    ),
-    DriverParam(
-        "device_timeout", 0.05, "s", "longest gap between device frames", 0.0, 10.0,
-        strict_lo=True,
-    ),
-    DriverParam("max_force", 50.0, "N", "force saturation", 0.0, 1000.0, strict_lo=True),
-    DriverParam(
-        "max_slew", 5000.0, "N/s", "largest rate of change of the applied force", 0.0, 1e7,
-        strict_lo=True,
-    ),
-    DriverParam(
-        "travel_min", -0.05, "m", "software travel limit at the x-min end", -100.0, 100.0
-    ),
-    DriverParam(
-        "travel_max", 1.05, "m", "software travel limit at the x-max end", -100.0, 100.0
-    ),
-    DriverParam(
-        "max_swing", 0.35, "rad", "swing angle beyond which an armed driver faults", 0.0,
-        math.pi / 2, strict_lo=True,
-    ),
-)  # fmt: skip
-PARAMS_BY_NAME = {p.name: p for p in DRIVER_PARAMS}
-CALIBRATION_PARAMS = frozenset(p.name for p in DRIVER_PARAMS if p.calibration)
-
-CONNECTION_PARAMS = (
-    "transport",
-    "serial_port",
-    "baud_rate",
-    "udp_host",
-    "udp_port",
-    "udp_local_port",
-    "realtime_priority",
-)
-"""The node's parameters for the link to the board (read-only; not the core's)."""
-
-
-def parameter_names() -> frozenset[str]:
-    """Every parameter the ``crane_driver`` node declares (beside rclpy's own)."""
-    return frozenset(PARAMS_BY_NAME) | frozenset(CONNECTION_PARAMS)
-
-
-def check_param(name: str, value: object) -> str:
-    """Reason ``value`` is unacceptable for driver parameter ``name``, or ""."""
-    spec = PARAMS_BY_NAME.get(name)
-    if spec is None:
-        return f"unknown driver parameter '{name}'"
-    u = spec.unit
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        return f"{name} must be a number [{u}], got {value!r}"
-    if spec.kind in ("int", "sign") and not isinstance(value, int):
-        return f"{name} must be an integer [{u}], got {value!r}"
-    if not math.isfinite(value):
-        return f"{name} must be finite [{u}], got {value!r}"
-    if spec.kind == "sign":
-        return "" if value in (-1, 1) else f"{name} must be -1 or +1, got {value!r}"
-    if value < spec.lo or (spec.strict_lo and value == spec.lo) or value > spec.hi:
-        op = ">" if spec.strict_lo else ">="
-        return f"{name} must be {op} {spec.lo:g} and <= {spec.hi:g} {u}, got {value!r}"
-    return ""
-
-
-@dataclass(frozen=True, slots=True)
-class DriverConfig:
-    """Every tunable of the driver core (units in :data:`DRIVER_PARAMS`)."""
-
-    counts_per_metre: float = 100000.0  # [counts/m]
-    counts_per_radian: float = DEFAULT_COUNTS_PER_RADIAN  # [counts/rad]
-    trolley_zero_counts: int = 0  # [counts]
-    swing_zero_counts: int = 0  # [counts]
-    trolley_sign: int = 1
-    swing_sign: int = 1
-    force_sign: int = 1
-    velocity_cutoff_hz: float = 20.0  # [Hz]
-    command_timeout: float = 0.02  # [s]
-    device_timeout: float = 0.05  # [s]
-    max_force: float = 50.0  # [N]
-    max_slew: float = 5000.0  # [N/s]
-    travel_min: float = -0.05  # [m]
-    travel_max: float = 1.05  # [m]
-    max_swing: float = 0.35  # [rad]
-
-    def as_dict(self) -> dict[str, float | int]:
-        return asdict(self)
-
-    def validate(self) -> str:
-        return validate_config(self.as_dict())
-
-    def with_(self, **changes: float | int) -> DriverConfig:
-        """A validated copy (ValueError with the reason if invalid)."""
-        cfg = replace(self, **changes)
-        reason = cfg.validate()
-        if reason:
-            raise ValueError(reason)
-        return cfg
-
-
-def validate_config(values: dict[str, object]) -> str:
-    """Check a complete or partial set of driver parameters; cross-checks the travel
-    limits when both are given. Returns a reason or ""."""
-    for name, v in values.items():
-        reason = check_param(name, v)
-        if reason:
-            return reason
-    lo, hi = values.get("travel_min"), values.get("travel_max")
-    if lo is not None and hi is not None and not lo < hi:  # type: ignore[operator]
-        return f"travel_min must be < travel_max, got {lo!r} m and {hi!r} m"
-    return ""
-
-
-# --- measurement ------------------------------------------------------------------------
-
-
-class FilteredDerivative:
-    """Rate of a sampled signal: backward difference, then a first-order low-pass.
-
-    .. math::
-
-        r_k = \\frac{y_k - y_{k-1}}{t_k - t_{k-1}}, \\qquad
-        v_k = v_{k-1} + a (r_k - v_{k-1}), \\qquad
-        a = \\frac{\\Delta t}{\\tau + \\Delta t}, \\quad \\tau = \\frac{1}{2 \\pi f_c}
-
-    the backward-Euler discretisation of :math:`\\tau \\dot v + v = \\dot y`: unit gain
-    at DC (a ramp's slope is recovered exactly once the filter settles), -3 dB near
-    :math:`f_c`, a lag of about :math:`\\tau` (8 ms at 20 Hz). The difference uses the
-    board's timestamps, so host-side jitter does not enter; a non-increasing timestamp
-    leaves the estimate unchanged. With 1 count = 10 µm at 1 kHz a single count is a
-    10 mm/s spike of the raw difference; the filter turns it into ~1 mm/s at 20 Hz.
-    """
-
-    def __init__(self, cutoff_hz: float) -> None:
-        self.cutoff_hz = cutoff_hz
-        self.rate = 0.0
-        self._y: float | None = None
-        self._t = 0.0
-
-    def reset(self) -> None:
-        self._y = None
-        self.rate = 0.0
-
-    def update(self, y: float, t: float) -> float:
-        """Add sample ``y`` at time ``t`` [s]; return the rate estimate [unit of y / s]."""
-        if self._y is None:
-            self._y, self._t = y, t
-            return self.rate
-        dt = t - self._t
-        if dt <= 0.0:
-            return self.rate
-        tau = 1.0 / (2.0 * math.pi * self.cutoff_hz)
-        raw = (y - self._y) / dt
-        self.rate += dt / (tau + dt) * (raw - self.rate)
-        self._y, self._t = y, t
-        return self.rate
-
-
-class DeviceClock:
-    """Board clock (u32 µs, wrapping) -> a continuous board time, and a host stamp.
-
-    The board time (seconds since the first frame) drives the velocity estimate. The
-    stamp puts the sample on the host clock: ``stamp = board_time + offset``, where
-    ``offset`` follows the smallest ``host_receive - board_time`` seen (the transport's
-    minimum latency): it drops at once to a new minimum and creeps up by at most
-    ``drift_ppm`` of elapsed time (a board crystal slower than the host). Stamps are
-    therefore the sampling instants on the host clock, late by the minimum latency only,
-    with the board's exact spacing; they are kept strictly increasing (receivers drop a
-    repeated stamp). A board clock that jumps back by more than half the u32 range is a
-    restart: the mapping starts over and ``restarts`` counts it.
-    """
-
-    def __init__(self, drift_ppm: float = 200.0) -> None:
-        self.drift_ppm = drift_ppm
-        self.restarts = 0
-        self._last_raw: int | None = None
-        self._us = 0
-        self._offset_ns = 0
-        self._last_stamp_ns = 0
-
-    def update(self, time_us: int, host_ns: int) -> tuple[float, int, bool]:
-        """Returns (board time [s], stamp [ns], restarted)."""
-        restarted = False
-        if self._last_raw is None:
-            self._us = 0
-            self._offset_ns = host_ns
-        else:
-            d = (time_us - self._last_raw) & 0xFFFFFFFF
-            if d >= 1 << 31:
-                self.restarts += 1
-                restarted = True
-                self._us = 0
-                self._offset_ns = host_ns
-            else:
-                self._us += d
-                candidate = host_ns - self._us * 1000
-                if candidate < self._offset_ns:
-                    self._offset_ns = candidate
-                else:
-                    creep = int(d * self.drift_ppm) // 1000  # d [µs] * ppm -> [ns]
-                    self._offset_ns += min(candidate - self._offset_ns, creep)
-        self._last_raw = time_us
-        stamp = self._us * 1000 + self._offset_ns
-        if stamp <= self._last_stamp_ns:
-            stamp = self._last_stamp_ns + 1
-        self._last_stamp_ns = stamp
-        return self._us * 1e-6, stamp, restarted
-
-
-class Sample(NamedTuple):
-    """One device sample in SI units (what goes on ``joint_states``)."""
-
-    stamp_ns: int  # [ns] host-clock sample time
-    device_time: float  # [s] board time since the first frame
-    x: float  # [m]
-    x_dot: float  # [m/s]
-    theta: float  # [rad]
-    theta_dot: float  # [rad/s]
-    force: float  # [N] force the board applied over the period ending at the sample
-
-
-# --- state machine ----------------------------------------------------------------------
-
-
-class Mode(Enum):
-    DISARMED = "disarmed"
-    ARMING = "arming"
-    ARMED = "armed"
-    FAULT = "fault"
-
-
-class Fault(Enum):
-    """Latched faults; the value is the name reported on /diagnostics."""
-
-    COMMAND_TIMEOUT = "command_timeout"
-    NON_FINITE_COMMAND = "non_finite_command"
-    DEVICE_TIMEOUT = "device_timeout"
-    EMERGENCY_STOP = "emergency_stop"  # the board's button
-    EMERGENCY_STOP_SERVICE = "emergency_stop_service"  # the ~/emergency_stop service
-    AMPLIFIER_FAULT = "amplifier_fault"
-    LIMIT_SWITCH_LEFT = "limit_switch_left"
-    LIMIT_SWITCH_RIGHT = "limit_switch_right"
-    MAX_SWING = "max_swing"
-    DEVICE_DISARMED = "device_disarmed"
-    ARM_NOT_CONFIRMED = "arm_not_confirmed"
-    INTERNAL_ERROR = "internal_error"  # the driver itself failed (a bug): stop safely
-
-
-WATCHDOG_FAULTS = frozenset(
-    {Fault.COMMAND_TIMEOUT, Fault.NON_FINITE_COMMAND, Fault.DEVICE_TIMEOUT}
-)
-
-_STATUS_FAULTS = (
-    (Status.ESTOP, Fault.EMERGENCY_STOP, "the board reports its emergency stop pressed"),
-    (Status.AMP_FAULT, Fault.AMPLIFIER_FAULT, "the board reports an amplifier fault"),
-    (Status.LIMIT_LEFT, Fault.LIMIT_SWITCH_LEFT, "the x-min end switch is pressed"),
-    (Status.LIMIT_RIGHT, Fault.LIMIT_SWITCH_RIGHT, "the x-max end switch is pressed"),
-)
-_STATUS_HINTS = {
-    Status.ESTOP: "emergency stop still pressed: release it first",
-    Status.AMP_FAULT: "amplifier fault still reported: check the amplifier",
-    Status.LIMIT_LEFT: "x-min end switch still pressed: move the trolley off it by hand",
-    Status.LIMIT_RIGHT: "x-max end switch still pressed: move the trolley off it by hand",
-}
-
-
-@dataclass(frozen=True, slots=True)
-class FaultRecord:
-    fault: Fault
-    time: float  # [s] host monotonic time it latched
-    reason: str
-
-
-@dataclass(slots=True)
-class DriverCounters:
-    frames: int = 0  # device states used
-    commands: int = 0  # finite force_command messages
-    nonfinite_commands: int = 0
-    watchdog_trips: int = 0  # latches of a WATCHDOG_FAULTS fault
-    fault_trips: int = 0  # latches of any fault
-    saturated_outputs: int = 0
-    travel_blocked_outputs: int = 0
-    slew_limited_outputs: int = 0
-    device_restarts: int = 0
-    arms: int = 0  # transitions to ARMED
 
 
 class DriverCore:
@@ -474,8 +139,7 @@ class DriverCore:
             self._vx.reset()
             self._vth.reset()
             self.events.append("device clock jumped back: the board restarted")
-        x = c.trolley_sign * (st.trolley_counts - c.trolley_zero_counts) / c.counts_per_metre
-        th = c.swing_sign * (st.swing_counts - c.swing_zero_counts) / c.counts_per_radian
+        x, th = counts_to_si(c, st.trolley_counts, st.swing_counts)
         s = Sample(
             stamp_ns,
             board_t,
@@ -493,7 +157,7 @@ class DriverCore:
         self.counters.frames += 1
         status = Status(st.status)
         self.status = status
-        for bit, fault, reason in _STATUS_FAULTS:
+        for bit, fault, reason in STATUS_FAULTS:
             if bit in status:
                 self._latch(fault, now, reason)
         device_armed = Status.ARMED in status
@@ -597,7 +261,7 @@ class DriverCore:
             return False, f"device state is stale (last frame {1e3 * age:.0f} ms ago)"
         stop = self.status & STATUS_STOP_BITS
         if stop:
-            return False, "; ".join(_STATUS_HINTS[b] for b in Status if b in stop)
+            return False, "; ".join(STATUS_HINTS[b] for b in Status if b in stop)
         if abs(self.sample.theta) > c.max_swing:
             return False, (
                 f"swing {self.sample.theta:+.3f} rad beyond max_swing {c.max_swing:.3f} rad: "
@@ -639,7 +303,7 @@ class DriverCore:
         if stale:
             persist.append("no fresh device frames: check the board and the link")
         else:
-            persist += [_STATUS_HINTS[b] for b in Status if b in self.status & STATUS_STOP_BITS]
+            persist += [STATUS_HINTS[b] for b in Status if b in self.status & STATUS_STOP_BITS]
         if persist:
             return False, "cannot reset: " + "; ".join(persist)
         cleared = self.fault_names()

@@ -37,15 +37,15 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
-from crane_control.driver_core import (
+from crane_control.driver_config import (
     CONNECTION_PARAMS,
     DRIVER_PARAMS,
     DriverConfig,
-    DriverCore,
     DriverParam,
-    Mode,
     check_param,
 )
+from crane_control.driver_core import DriverCore
+from crane_control.driver_faults import Mode
 from crane_msgs_py.convert import JointStateWriter
 from crane_msgs_py.params import (
     LiveParameters,

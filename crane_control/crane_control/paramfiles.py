@@ -11,7 +11,7 @@ at the files before the run finds it. That is :func:`check_files`::
 
 Each node's names come from the table it declares from
 (:func:`crane_control.controller_params.parameter_names`,
-:func:`crane_sim.settings.parameter_names`, :func:`crane_control.driver_core.parameter_names`);
+:func:`crane_sim.settings.parameter_names`, :func:`crane_control.driver_config.parameter_names`);
 the logger declares its few parameters inline, so they are listed here
 (:data:`LOGGER_PARAMETERS`). ``test_paramfiles`` holds every list equal to what the live
 node declares.
@@ -25,7 +25,7 @@ from pathlib import Path
 
 import yaml
 
-from crane_control import controller_params, driver_core
+from crane_control import controller_params, driver_config
 from crane_msgs_py.paramnames import RCLPY_PARAMETERS, suggestion, unknown_parameter
 from crane_sim import settings
 
@@ -51,7 +51,7 @@ def node_parameters() -> dict[str, frozenset[str]]:
         controller_params.NODE_NAME: controller_params.parameter_names(),
         "crane_sim": settings.parameter_names(),
         "crane_logger": LOGGER_PARAMETERS,
-        "crane_driver": driver_core.parameter_names(),
+        "crane_driver": driver_config.parameter_names(),
     }
     return {node: names | RCLPY_PARAMETERS for node, names in own.items()}
 
