@@ -37,6 +37,13 @@ from helpers import NodeProcess, executable
 
 
 def pytest_configure(config: pytest.Config) -> None:
+    """Register the test tiers; keep a crash's stack on the terminal."""
+    for tier, what in TIER_DOCS.items():
+        config.addinivalue_line("markers", f"{tier}: {what}")
+    _faulthandler_on_terminal()
+
+
+def _faulthandler_on_terminal() -> None:
     """A crash of this process (a segfault in rclpy's C++) prints every thread's Python
     stack on the terminal, not into a capture file that dies with the process.
 
@@ -55,7 +62,12 @@ def pytest_configure(config: pytest.Config) -> None:
     enable_on_terminal()
 
 
-TIERS = ("unit", "node", "system")
+TIER_DOCS = {
+    "unit": "tier 1, pure (no rclpy, no node process); the default of an unmarked test",
+    "node": "tier 2, one node with rclpy (in-process or a process; private ROS_DOMAIN_ID)",
+    "system": "tier 3, several nodes or a script that starts them",
+}
+TIERS = tuple(TIER_DOCS)
 """Every test is in exactly one tier (docs/testing.md): ``unit`` (pure: no rclpy, no node
 process; the default), ``node`` (one node, in-process or as a process, with rclpy) and
 ``system`` (several nodes or a script that starts them). ``scripts/test --quick`` runs the

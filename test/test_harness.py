@@ -15,7 +15,10 @@ TEST_DIR = Path(__file__).resolve().parent
 CRASHING_TEST = """
 import ctypes
 
+import pytest
 
+
+@pytest.mark.node
 def test_that_crashes_after_making_an_events_executor(ros_context):
     from crane_msgs_py.runtime import make_executor
 
