@@ -287,7 +287,7 @@ class ControllerNode(Node):
 
         self._force_msg = Float64()
         self._force_pub = self.create_publisher(Float64, FORCE_COMMAND, CONTROL_QOS)
-        # A deep writer history (1000 records, 1 s at 1 kHz): with depth 10 a logger that
+        # A deep writer history (qos.RECORD_DEPTH): with depth 10 a logger that
         # stalls for 10 ms (disk, a loaded machine) would lose records at the writer.
         self._state_pub = self.create_publisher(Float64MultiArray, CONTROLLER_STATE, RECORD_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)

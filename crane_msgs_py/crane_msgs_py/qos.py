@@ -25,13 +25,20 @@ CONTROL_QOS = QoSProfile(
 )
 """joint_states and force_command: the 1 kHz loop (reliable, keep-last 100)."""
 
+RECORD_DEPTH = 20_000
+"""History of what the logger reads (20 s at 1 kHz). In lock-step the loop runs as fast as
+the simulator and the controller can, and a logger starved of CPU on a loaded machine fell
+more than 1000 records behind and lost them (780 of 10 000 in one 10 s run). Nothing is
+allocated up front (RSS with depth 1000, 10 000 and 30 000: the same within 0.3 MB); a
+backlog costs about 0.7 kB per record on each side while it lasts."""
+
 LOGGING_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=1000,
+    depth=RECORD_DEPTH,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
-"""Subscriptions of the logger: a deep queue (1 s at 1 kHz) rides out a disk stall."""
+"""Subscriptions of the logger: a deep queue rides out a disk stall or a starved logger."""
 
 DIAGNOSTICS_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
@@ -51,12 +58,12 @@ CLOCK_QOS = QoSProfile(
 
 RECORD_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=1000,
+    depth=RECORD_DEPTH,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
-"""controller_state, publisher and logger: a deep writer history (1 s at 1 kHz) so a
-logger stalled by a VM pause is re-sent what it missed. Volatile on purpose: we tried
+"""controller_state, publisher and logger: a deep writer history so a logger stalled by a
+VM pause or starved of CPU is re-sent what it missed. Volatile on purpose: we tried
 transient-local (so a late-matching logger would get the first records) and Fast DDS then
 re-delivered history to a reader that had stalled, out of order; start-up order is handled
 instead by starting the plant only once the logger is on the graph (scripts/experiment)."""
