@@ -1,13 +1,8 @@
 """QoS profiles of the suite.
 
-Measured on the 2-core target machines (DESIGN.md, issue 7): reliable delivery with
-depth 10 lost no sample at 1 kHz on a quiet machine, while depth 1 (reliable or best
-effort) dropped 0.1-0.8 %. The control loop uses reliable/keep-last-100/volatile: with
-depth 10 a VM pause of the controller overflowed its joint_states queue (108 of 20 016
-samples got no command in a 20 s real-time experiment); with depth 100, 0 of 20 112, and
-the round trip was unchanged (430 vs 500 us p50, 1090 vs 1250 us p99; one run each,
-scripts/experiment, quiet machine). A deeper queue only ever holds samples during a pause,
-and each is still integrated with its own stamp.
+Reliable everywhere: at 1 kHz a lost sample or command is a step without an answer. Depth 1
+dropped samples; the control loop keeps 100 so a paused controller still answers every
+sample, each with its own stamp (measurements: docs/performance.md, "QoS depths").
 """
 
 from rclpy.qos import (

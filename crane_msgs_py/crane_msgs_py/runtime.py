@@ -25,11 +25,8 @@ is mostly how often its threads wake. Two rules follow:
 How the queued callbacks are run (:func:`drain`): one ``spin_once(timeout_sec=0.0)`` at a
 time, not one ``spin_until_future_complete(never_done_future, 0.0)``, which runs them all
 in one call but leaks: in these wheels each call of the events executor's
-``spin_until_future_complete`` or ``spin_once_until_future_complete`` keeps ~31 bytes
-(measured: +3.1 MB per 100 000 calls, with a new future or the same one; ``spin_once``:
-nothing). At one drain every 10 ms that grew the simulator by ~3 kB/s, about 11 MB an hour
-(the 10-minute soak of 2026-12-12 17:20: simulator +1.6 MB, logger +1.2 MB, growing
-linearly).
+``spin_until_future_complete`` or ``spin_once_until_future_complete`` keeps ~31 bytes,
+``spin_once`` nothing (docs/performance.md, change 9).
 """
 
 from __future__ import annotations
