@@ -1,4 +1,4 @@
-"""The topic contract: joint-state validation, conversions, the controller_state layout."""
+"""The topic contract: joint-state validation and conversions (controller_state: its own file)."""
 
 import math
 
@@ -6,10 +6,7 @@ import pytest
 
 from crane_msgs_py import JOINT_NAMES, CraneState, find_joints, state_from_arrays
 from crane_msgs_py.convert import (
-    CONTROLLER_STATE_HEADER,
-    ControllerStateWriter,
     JointStateWriter,
-    controller_state_to_dict,
     crane_state_from_joint_state,
     joint_state_from_crane_state,
     seconds_to_stamp,
@@ -128,21 +125,6 @@ def test_stamps_convert_both_ways_and_refuse_negative_time():
     assert stamp_to_seconds(seconds_to_stamp(3.25)) == 3.25
     with pytest.raises(ValueError, match="finite time >= 0"):
         seconds_to_stamp(-1.0)
-
-
-def test_controller_state_names_every_entry():
-    w = ControllerStateWriter()
-    labels = (*CONTROLLER_STATE_HEADER, "s_mps", "P_hat_1_kg")
-    values = list(range(len(labels)))
-    d = controller_state_to_dict(w.write(labels, values))
-    assert list(d) == list(labels)
-    assert d["P_hat_1_kg"] == float(len(labels) - 1)
-
-
-@pytest.mark.parametrize("labels", [("a", "a"), ("bad label",), ("",), ("1x",)])
-def test_controller_state_refuses_unusable_labels(labels):
-    with pytest.raises(ValueError):
-        ControllerStateWriter().write(labels, [0.0] * len(labels))
 
 
 @pytest.mark.parametrize(

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 import signal
-import struct
 import time
 
 import pytest
@@ -27,17 +26,19 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
 from std_srvs.srv import Trigger
 
-from crane_control.controller_node import NODE_NAME, ControllerNode, RecordPacker
+from crane_control.controller_node import NODE_NAME, ControllerNode
+from crane_control.csvlog.columns import Layout
 from crane_control.laws import LAWS
 from crane_control.laws.base import ControlLaw, GainSpec
 from crane_control.loop import ControlLoop
 from crane_control.simulate import lockstep_stamp_ns, simulate
-from crane_msgs_py.convert import (
+from crane_msgs_py.controller_state import (
     CONTROLLER_STATE_HEADER,
-    controller_state_labels,
-    controller_state_to_dict,
-    nanoseconds_to_stamp,
+    RecordDecoder,
+    RecordEncoder,
+    record_dict,
 )
+from crane_msgs_py.convert import nanoseconds_to_stamp
 from crane_msgs_py.qos import CONTROL_QOS, DIAGNOSTICS_QOS
 from crane_msgs_py.runtime import make_executor
 from crane_msgs_py.topics import (
@@ -130,14 +131,19 @@ class Harness:
         self.t = Node("controller_test", context=ctx)
         self.pub = self.t.create_publisher(JointState, JOINT_STATES, CONTROL_QOS)
         self.forces: list[float] = []
-        self.records: list[Float64MultiArray] = []
+        self.records: list[dict[str, float]] = []  # decoded with the contract's codec
         self.diags: list[DiagnosticStatus] = []
         self.logs: list[Log] = []
         self.t.create_subscription(
             Float64, FORCE_COMMAND, lambda m: self.forces.append(m.data), CONTROL_QOS
         )
+        decoder = RecordDecoder()
         self.t.create_subscription(
-            Float64MultiArray, CONTROLLER_STATE, self.records.append, CONTROL_QOS
+            Float64MultiArray,
+            CONTROLLER_STATE,
+            lambda buf: self.records.append(record_dict(*decoder.decode(buf))),
+            CONTROL_QOS,
+            raw=True,
         )
         self.t.create_subscription(DiagnosticArray, DIAGNOSTICS, self._on_diag, DIAGNOSTICS_QOS)
         rosout_qos = QoSProfile(
@@ -317,10 +323,10 @@ def test_lockstep_through_the_node_is_the_pure_model_run_with_one_record_per_for
     assert_same(forces, list(ref.force), "3 s of APD-SMC from rest")
     assert s.x > 0.3  # it really moved towards p_d = 0.6 m
     assert len(h.records) == n
-    labels = controller_state_labels(h.records[0])
+    labels = tuple(h.records[0])
     assert labels == CONTROLLER_STATE_HEADER + LAWS["apdsmc"].labels
-    last = controller_state_to_dict(h.records[-1])
-    assert [controller_state_to_dict(r)["seq"] for r in h.records] == list(range(n))
+    last = h.records[-1]
+    assert [r["seq"] for r in h.records] == list(range(n))
     assert last["stamp_s"] == pytest.approx(lockstep_stamp_ns(n - 1, DT) * 1e-9, abs=1e-9)
     assert last["law_id"] == LAW_IDS["apdsmc"] and last["target_m"] == 0.6
     assert last["force_n"] == forces[-1] and last["saturated"] == 0.0
@@ -329,21 +335,38 @@ def test_lockstep_through_the_node_is_the_pure_model_run_with_one_record_per_for
 
 
 @pytest.mark.parametrize("law", sorted(TEST_LAWS))
-def test_a_packed_record_is_the_labelled_message_rclpy_reads(law):
+def test_an_encoded_record_is_the_labelled_message_rclpy_reads(law):
     labels = CONTROLLER_STATE_HEADER + TEST_LAWS[law].labels
-    packer = RecordPacker(labels)
-    assert packer.serialised  # the fast path is in use on this middleware
+    encoder = RecordEncoder(labels)
     values = [0.1 * i - 3.0 for i in range(len(labels))]
     values[labels.index("force_raw_n")] = math.nan
     values[labels.index("seq")] = 123456789
-    msg = deserialize_message(packer.pack(values), Float64MultiArray)
-    assert controller_state_labels(msg) == labels
+    msg = deserialize_message(encoder.encode(values), Float64MultiArray)
+    assert tuple(d.label for d in msg.layout.dim) == labels
     assert all((d.size, d.stride) == (1, 1) for d in msg.layout.dim)
-    got = controller_state_to_dict(msg)
+    got = dict(zip(labels, msg.data, strict=True))
     assert math.isnan(got.pop("force_raw_n"))
     assert got == {k: v for k, v in zip(labels, values, strict=True) if k != "force_raw_n"}
-    with pytest.raises((struct.error, ValueError)):
-        packer.pack(values[:-1])
+    with pytest.raises(ValueError, match="labels but"):
+        encoder.encode(values[:-1])
+
+
+class GreekLaw(ClockLaw):
+    """ClockLaw with a non-ASCII record label: no CSV column can carry it as it is."""
+
+    name = "greek"
+    labels = ("θ_rad", "elapsed_s")
+
+
+def test_a_law_whose_labels_the_logger_refuses_is_refused_by_the_controller(make_harness):
+    labels = CONTROLLER_STATE_HEADER + GreekLaw.labels
+    with pytest.raises(ValueError, match="snake_case"):
+        Layout(labels, CONTROLLER_STATE_HEADER)  # the logger would drop every record
+    h = make_harness(laws={**TEST_LAWS, "greek": GreekLaw}, default_law="pd")
+    (res,) = h.set(Parameter("law", Parameter.Type.STRING, "greek"))
+    assert not res.successful, "the controller took a law the logger cannot log"
+    assert "'θ_rad' is not a snake_case identifier" in res.reason, res.reason
+    assert h.get("law") == "pd"
 
 
 def test_no_state_yet_means_no_force(make_harness):
@@ -424,7 +447,7 @@ def test_a_new_target_position_moves_the_trolley_there(make_harness):
     assert_same(forces + more, list(ref.force), "move to 0.4 m")
     assert abs(s.x - 0.4) < 0.02  # DESIGN.md: APD-SMC stops within its friction band
     assert abs(s.x_dot) < 0.01 and abs(s.theta) < math.radians(0.5)
-    assert controller_state_to_dict(h.records[-1])["target_m"] == 0.4
+    assert h.records[-1]["target_m"] == 0.4
 
 
 @needs_apdsmc
@@ -581,9 +604,9 @@ def test_a_law_switch_mid_swing_starts_from_the_current_state_within_max_force(m
     )
     assert_same(forces + more, list(ref.force), f"apdsmc -> {to}")
     assert max(abs(f) for f in forces + more) <= 40.0
-    ids = [controller_state_to_dict(r)["law_id"] for r in h.records]
+    ids = [r["law_id"] for r in h.records]
     assert set(ids[:k_sw]) == {LAW_IDS["apdsmc"]} and set(ids[k_sw:]) == {LAW_IDS[to]}
-    assert controller_state_labels(h.records[-1]) == CONTROLLER_STATE_HEADER + LAWS[to].labels
+    assert tuple(h.records[-1]) == CONTROLLER_STATE_HEADER + LAWS[to].labels
 
 
 @needs_apdsmc
@@ -612,7 +635,7 @@ def test_saturation_is_clamped_counted_and_reported_once_per_episode(make_harnes
     forces = [h.exchange(t, REST) for t in stamps]
     # rate 1e6 N/s: 1 kN after 1 ms, so every step after the first saturates
     assert forces[0] == 0.0 and forces[1:] == [100.0] * 39
-    rec = controller_state_to_dict(h.records[-1])
+    rec = h.records[-1]
     assert rec["saturated"] == 1.0 and rec["force_raw_n"] == pytest.approx(39e3)
     _, v = h.wait_diag(lambda d, v: v["saturated_steps"] == "39", "39 saturated steps")
     assert v["saturation_episodes"] == "1"
@@ -643,14 +666,14 @@ def test_a_non_finite_law_output_publishes_zero_and_is_reported(make_harness):
 def test_the_reset_service_clears_integrators_and_estimates(make_harness):
     h = make_harness()
     s, forces = h.closed_loop(REST, 0, 1000)
-    before = controller_state_to_dict(h.records[-1])
+    before = h.records[-1]
     assert before["P_hat_1_kg"] != 0.0  # the estimate has moved
     cli = h.t.create_client(Trigger, f"/{NODE_NAME}/reset")
     assert cli.wait_for_service(timeout_sec=START_TIMEOUT)
     res = h._call(cli.call_async(Trigger.Request()))
     assert res.success and "cleared" in res.message
     _, more = h.closed_loop(s, 1000, 1001)
-    after = controller_state_to_dict(h.records[-1])
+    after = h.records[-1]
     assert (after["P_hat_1_kg"], after["P_hat_2_n"], after["P_hat_3_ns2pm2"]) == (0.0, 0.0, 0.0)
 
     def restart(k, loop):
@@ -756,7 +779,7 @@ def test_a_5_ms_gap_then_a_burst_integrates_the_true_dt_one_command_per_fresh_sa
     h.spin_for(0.1)
     assert len(h.forces) == nf + len(burst)
     assert h.forces[nf:] == pytest.approx([14.0, 15.0, 16.0, 17.0, 18.0], abs=1e-9)
-    dts = [controller_state_to_dict(r)["dt_s"] for r in h.records[nr:]]
+    dts = [r["dt_s"] for r in h.records[nr:]]
     assert dts == pytest.approx([5e-3, 1e-3, 1e-3, 1e-3, 1e-3], abs=1e-12)
     assert h.node.loop.counters.gaps == 0
 

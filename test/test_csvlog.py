@@ -1,7 +1,7 @@
-"""The logger's pure core (crane_control.csvlog): decoding, columns, accounting, files.
+"""The logger's pure core (crane_control.csvlog): columns, accounting, files, parameters.
 
-No ROS here: serialised messages are built by a small CDR encoder written from the
-format's definition (the node tests cross-check the decoder against rclpy's serialiser).
+No ROS here. The codec the logger decodes with is the contract's
+(crane_msgs_py.controller_state), tested in test_controller_state.py.
 """
 
 from __future__ import annotations
@@ -11,7 +11,6 @@ import io
 import json
 import math
 import os
-import struct
 import subprocess
 import sys
 
@@ -19,73 +18,24 @@ import pandas as pd
 import pytest
 import yaml
 
-from crane_control.csvlog import (
+from crane_control.csvlog.columns import Layout, format_rows
+from crane_control.csvlog.files import LineFile, RunFolderError, create_run_folder
+from crane_control.csvlog.pairing import SampleMatcher
+from crane_control.csvlog.paramlog import (
     EVENTS_COLUMNS,
-    Float64MultiArrayDecoder,
-    Layout,
-    LineFile,
     ParamHistory,
-    RunFolderError,
-    RunLog,
-    SampleMatcher,
-    SeqTracker,
-    create_run_folder,
     events_rows,
-    format_rows,
     format_value,
-    joint_state_stamp,
     params_yaml,
-    validate_settings,
 )
+from crane_control.csvlog.runlog import RunLog, validate_settings
+from crane_control.csvlog.seqtrack import SeqTracker
+from crane_msgs_py.controller_state import CONTROLLER_STATE_HEADER as HEADER
 from crane_msgs_py.topics import LAW_IDS, LAW_NAMES
 
-# The contract's header (crane_msgs_py.convert.CONTROLLER_STATE_HEADER; that module imports
-# message packages, so the pure tests spell it out and the node tests check they agree).
-HEADER = (
-    "stamp_s",
-    "seq",
-    "law_id",
-    "x_m",
-    "x_dot_mps",
-    "theta_rad",
-    "theta_dot_radps",
-    "target_m",
-    "force_raw_n",
-    "force_n",
-    "saturated",
-)
 APDSMC = (*HEADER, "s_mps", "int_s_m", "P_hat_1_kg", "P_hat_2_n", "P_hat_3_ns2pm2")
 LQR = HEADER
 T0 = 1_700_000_000.0
-
-
-def cdr_float64_multiarray(labels, values, endian="<", pad=b"\x00") -> bytes:
-    """std_msgs/Float64MultiArray in plain CDR (what rmw_fastrtps puts on the wire)."""
-    out = bytearray(b"\x00\x01\x00\x00" if endian == "<" else b"\x00\x00\x00\x00")
-
-    def align(n):
-        while (len(out) - 4) % n:
-            out.extend(pad)
-
-    out += struct.pack(endian + "I", len(labels))
-    for lab in labels:
-        b = lab.encode() + b"\x00"
-        align(4)
-        out += struct.pack(endian + "I", len(b)) + b
-        align(4)
-        out += struct.pack(endian + "II", 1, 1)
-    align(4)
-    out += struct.pack(endian + "I", 0)
-    out += struct.pack(endian + "I", len(values))
-    align(8)
-    out += struct.pack(f"{endian}{len(values)}d", *values)
-    return bytes(out)
-
-
-def cdr_joint_state_head(sec: int, nanosec: int, endian="<") -> bytes:
-    """The start of a serialised JointState: encapsulation, header.stamp, frame_id ''."""
-    rep = b"\x00\x01\x00\x00" if endian == "<" else b"\x00\x00\x00\x00"
-    return rep + struct.pack(endian + "iII", sec, nanosec, 1) + b"\x00" + b"\x00" * 3
 
 
 def record(i, labels=APDSMC, seq=None, stamp=None, law="apdsmc"):
@@ -95,58 +45,6 @@ def record(i, labels=APDSMC, seq=None, stamp=None, law="apdsmc"):
     vals += [0.1 + i * 1e-4, -0.02 * math.sin(i / 50), 0.3, 0.6, 12.5 + i, 12.5 + i, 0.0]
     vals += [0.001 * k * i + 1.0 / 3.0 for k in range(len(labels) - len(HEADER))]
     return tuple(vals)
-
-
-# --- decoding ------------------------------------------------------------------------
-
-
-@pytest.mark.parametrize("endian", ["<", ">"])
-@pytest.mark.parametrize(
-    "labels",
-    [APDSMC, LQR, ("stamp_s",), ("a", "bb", "ccc", "dddd", "eeeee")],
-    ids=["apdsmc", "lqr", "one", "odd_lengths"],
-)
-def test_decoder_reads_labels_and_values_exactly(labels, endian):
-    vals = tuple(1.0 / (k + 3) + k * 1e9 for k in range(len(labels)))
-    got = Float64MultiArrayDecoder().decode(cdr_float64_multiarray(labels, vals, endian))
-    assert got == (labels, vals)
-
-
-def test_decoder_reuses_the_layout_and_ignores_uninitialised_padding():
-    d = Float64MultiArrayDecoder()
-    l1, _ = d.decode(cdr_float64_multiarray(APDSMC, record(1), pad=b"\x00"))
-    l2, v2 = d.decode(cdr_float64_multiarray(APDSMC, record(2), pad=b"\xa5"))
-    assert l2 is l1  # the cached labels: the run log compares them by identity first
-    assert v2 == record(2)
-    l3, v3 = d.decode(cdr_float64_multiarray(LQR, record(3, LQR)))
-    assert l3 == LQR and v3 == record(3, LQR)
-    # Same length, one label changed (x_m -> y_m): must not be taken for the cached layout.
-    other = tuple("y_m" if x == "x_m" else x for x in LQR)
-    l4, _ = d.decode(cdr_float64_multiarray(other, record(4, LQR)))
-    assert l4 == other
-
-
-@pytest.mark.parametrize(
-    "buf",
-    [
-        b"",
-        b"\x00\x01",
-        b"\x00\x07\x00\x00" + bytes(16),  # not plain CDR
-        cdr_float64_multiarray(APDSMC, record(1))[:-5],  # truncated data
-        cdr_float64_multiarray(APDSMC, record(1))[:30],  # truncated labels
-        b"\x00\x01\x00\x00" + struct.pack("<I", 10**9),  # absurd dimension count
-    ],
-    ids=["empty", "short", "xcdr2", "cut_data", "cut_labels", "huge_count"],
-)
-def test_decoder_rejects_broken_messages_with_a_reason(buf):
-    with pytest.raises(ValueError):
-        Float64MultiArrayDecoder().decode(buf)
-
-
-@pytest.mark.parametrize("endian", ["<", ">"])
-def test_joint_state_stamp_is_the_same_float_as_stamp_to_seconds(endian):
-    sec, ns = 1_700_000_123, 456_789_012
-    assert joint_state_stamp(cdr_joint_state_head(sec, ns, endian)) == sec + ns * 1e-9
 
 
 # --- columns and rows ----------------------------------------------------------------
@@ -547,7 +445,7 @@ def test_a_real_file_size_limit_gives_whole_lines_and_one_error(tmp_path):
 import resource, signal, sys, json
 sys.path[:0] = {sys.path!r}
 from test_csvlog import APDSMC, HEADER, record
-from crane_control.csvlog import RunLog
+from crane_control.csvlog.runlog import RunLog
 from crane_msgs_py.topics import LAW_NAMES
 signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
 resource.setrlimit(resource.RLIMIT_FSIZE, (20000, 20000))

@@ -2,7 +2,7 @@
 
 Each test starts ``crane_control logger`` as a child process (private ROS_DOMAIN_ID,
 localhost discovery: conftest.py), publishes ``controller_state`` and ``joint_states`` the
-way the controller and the plant do (through the contract's writers), and reads the run
+way the controller and the plant do (through the contract's encoders), and reads the run
 folder back with pandas. Issue 8 rows 13-16 are the tests named after them.
 """
 
@@ -21,13 +21,8 @@ import pandas as pd
 import pytest
 import yaml
 
-from crane_control.csvlog import Float64MultiArrayDecoder, joint_state_stamp
-from crane_msgs_py.convert import (
-    CONTROLLER_STATE_HEADER,
-    ControllerStateWriter,
-    JointStateWriter,
-    stamp_to_seconds,
-)
+from crane_msgs_py.controller_state import CONTROLLER_STATE_HEADER, RecordEncoder
+from crane_msgs_py.convert import JointStateWriter, stamp_to_seconds
 from crane_msgs_py.qos import DIAGNOSTICS_QOS, LOGGING_QOS, RECORD_QOS
 from crane_msgs_py.topics import CONTROLLER_STATE, DIAGNOSTICS, JOINT_STATES, LAW_IDS
 
@@ -74,7 +69,7 @@ class Feeder:
         self.node = rclpy.create_node(name, context=ctx)
         self.records = self.node.create_publisher(Float64MultiArray, CONTROLLER_STATE, RECORD_QOS)
         self.samples = self.node.create_publisher(JointState, JOINT_STATES, LOGGING_QOS)
-        self.cw = ControllerStateWriter()
+        self.encoders: dict[tuple[str, ...], RecordEncoder] = {}
         self.jw = JointStateWriter()
         self.published = 0
         self.last_i = -1
@@ -92,7 +87,10 @@ class Feeder:
         if sample:
             self.samples.publish(self.jw.write(BASE_NS + i * 1_000_000, 0.0, 0.0, 0.0, 0.0, 0.0))
         if record:
-            self.records.publish(self.cw.write(labels, values_of(i, labels, seq, law)))
+            enc = self.encoders.get(labels)
+            if enc is None:
+                enc = self.encoders[labels] = RecordEncoder(labels)
+            self.records.publish(enc.encode(values_of(i, labels, seq, law)))
             self.published += 1
         self.last_i = i
 
@@ -146,23 +144,6 @@ def stop(proc: NodeProcess, sig=signal.SIGINT, timeout: float = 5.0) -> tuple[in
 
 def summary(run: Path) -> dict:
     return json.loads((run / "summary.json").read_text())
-
-
-# --- the decoder agrees with rclpy's serialiser -------------------------------------------
-
-
-@pytest.mark.parametrize("labels", [APDSMC, LQR, (*LQR, "a", "bb", "ccc", "dddd", "e1")])
-def test_the_raw_decoder_reads_what_rclpy_serialises(labels):
-    from rclpy.serialization import serialize_message
-
-    cw, jw = ControllerStateWriter(), JointStateWriter()
-    d = Float64MultiArrayDecoder()
-    for i in (0, 1, 999, 123456):
-        vals = values_of(i, labels)
-        got = d.decode(serialize_message(cw.write(labels, vals)))
-        assert got == (labels, tuple(vals))
-        js = jw.write(BASE_NS + i * 1_000_000 + 7, 1.0, 2.0, 3.0, 4.0, 5.0)
-        assert joint_state_stamp(serialize_message(js)) == stamp_to_seconds(js.header.stamp)
 
 
 # --- rows, columns, accounting ----------------------------------------------------------
@@ -561,9 +542,3 @@ def test_keeps_up_with_1khz_and_rides_out_stalls_without_losing_a_record(
     # CPU is a benchmark figure (scripts/bench), not an assertion: printed for the record.
     load = cpu_s / busy_s
     print(f"logger CPU at {4000 / busy_s:.0f} steps/s: {100 * load:.1f} % of a core")
-
-
-def test_the_contract_header_is_what_the_pure_tests_assume():
-    from test_csvlog import HEADER
-
-    assert tuple(CONTROLLER_STATE_HEADER) == HEADER

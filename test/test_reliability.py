@@ -60,7 +60,7 @@ class Watcher:
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64, Float64MultiArray
 
-        from crane_control.csvlog import Float64MultiArrayDecoder
+        from crane_msgs_py.controller_state import RecordDecoder
         from crane_msgs_py.convert import JointStateWriter
         from crane_msgs_py.qos import CONTROL_QOS, DIAGNOSTICS_QOS, LOGGING_QOS
         from crane_msgs_py.runtime import BackgroundSpin, make_executor
@@ -79,7 +79,7 @@ class Watcher:
         self.records: list[tuple[float, float]] = []  # (stamp_s, seq) of controller_state
         # (monotonic receive time [s], level, message, key -> value) per status name
         self.diags: list[tuple[float, str, int, str, dict[str, str]]] = []
-        self._decoder = Float64MultiArrayDecoder()
+        self._decoder = RecordDecoder()
         # deep queues (the logger's depth): a stall of this process loses nothing
         self.node.create_subscription(JointState, JOINT_STATES, self._on_state, LOGGING_QOS)
         self.node.create_subscription(

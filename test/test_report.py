@@ -1,6 +1,6 @@
 """A run's report (crane_control.report) covers the whole run: every part file of the log.
 
-Pure: the part files are written by the logger's own writer (crane_control.csvlog.RunLog)
+Pure: the part files are written by the logger's own writer (crane_control.csvlog.runlog.RunLog)
 from synthetic records; no ROS.
 """
 
@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 from test_csvlog import APDSMC, HEADER, LQR, record
 
-from crane_control.csvlog import RunLog
+from crane_control.csvlog.runlog import RunLog
 from crane_control.report import load_run_log, log_parts, plot_run, run_metrics
 from crane_msgs_py.topics import LAW_NAMES
 

@@ -14,7 +14,6 @@ Executables: ``controller`` (:func:`main`, law from the ``law`` parameter) and `
 from __future__ import annotations
 
 import math
-import struct
 import sys
 import time
 from collections.abc import Mapping, Sequence
@@ -23,7 +22,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
 from std_srvs.srv import Trigger
@@ -42,12 +40,12 @@ from crane_control.controller_params import (
 from crane_control.laws import LAWS
 from crane_control.laws.base import ControlLaw, GainSpec
 from crane_control.loop import ControlLoop
-from crane_msgs_py.convert import (
+from crane_msgs_py.controller_state import (
     CONTROLLER_STATE_HEADER,
-    ControllerStateWriter,
+    RecordEncoder,
     check_labels,
-    crane_state_from_joint_state,
 )
+from crane_msgs_py.convert import crane_state_from_joint_state
 from crane_msgs_py.params import (
     LiveParameters,
     float_array_descriptor,
@@ -96,55 +94,6 @@ def make_law(cls: type[ControlLaw], values: Mapping[str, object]) -> ControlLaw:
     if reason:
         raise ValueError(f"law '{cls.name}' record labels: {reason}")
     return law
-
-
-# --- controller_state records, cheaply ---------------------------------------------------
-
-
-class RecordPacker:
-    """Builds controller_state records as serialised messages, ready for ``publish``.
-
-    A labelled Float64MultiArray costs rclpy ~28 us per publish on the target machine (every
-    ``MultiArrayDimension`` and its label string is converted again each time), ~3/4 of the
-    node's own work per sample. The labels change only at a law switch, so the layout is
-    serialised once per label set (by rclpy itself, with :class:`ControllerStateWriter`) and
-    each record appends only its doubles: the data sequence is the last field of the
-    message, so its values are the last ``8 n`` bytes of the serialised form. A probe record
-    checks that at construction (deserialised by rclpy, every value compared); should a
-    middleware ever lay the message out otherwise, the packer falls back to publishing the
-    message itself, which gives the same record on the wire.
-    """
-
-    def __init__(self, labels: Sequence[str]) -> None:
-        self.labels = tuple(labels)
-        n = len(self.labels)
-        self._writer = ControllerStateWriter()
-        probe = tuple(0.25 + i for i in range(n))
-        raw = serialize_message(self._writer.write(self.labels, probe))
-        # CDR encapsulation header: an odd second byte means little-endian
-        self._struct = struct.Struct(("<" if raw[1] & 1 else ">") + f"{n}d")
-        self._prefix: bytes | None = raw[: len(raw) - 8 * n]
-        try:
-            back = deserialize_message(self.pack(probe), Float64MultiArray)
-            ok = tuple(back.data) == probe and tuple(d.label for d in back.layout.dim) == (
-                self.labels
-            )
-        except Exception:
-            ok = False
-        if not ok:
-            self._prefix = None
-
-    @property
-    def serialised(self) -> bool:
-        """True when records are published pre-serialised (False: the fallback)."""
-        return self._prefix is not None
-
-    def pack(self, values: Sequence[float]) -> bytes | Float64MultiArray:
-        """The record for ``values`` (one per label); struct.error or ValueError if their
-        number is wrong."""
-        if self._prefix is None:
-            return self._writer.write(self.labels, values)
-        return self._prefix + self._struct.pack(*values)
 
 
 # --- stale input ------------------------------------------------------------------------
@@ -386,7 +335,7 @@ class ControllerNode(Node):
 
     def _law_changed(self) -> None:
         self._labels = CONTROLLER_STATE_HEADER + tuple(self._law.labels)
-        self._packer = RecordPacker(self._labels)
+        self._encoder = RecordEncoder(self._labels)
         self._law_id = float(LAW_IDS.get(self._law.name, -1))
 
     # --- the hot path: one sample in, one force out ---------------------------------------
@@ -421,7 +370,7 @@ class ControllerNode(Node):
         self._seq = seq + 1
         try:
             self._state_pub.publish(
-                self._packer.pack(
+                self._encoder.encode(
                     (
                         state.stamp,
                         seq,

@@ -1,10 +1,12 @@
 """The CSV logger node ``crane_logger`` (executable ``logger``): one row per control step.
 
 A thin wrapper around :mod:`crane_control.csvlog`: it subscribes to ``controller_state``
-and ``joint_states`` as raw CDR bytes (deserialising them in rclpy would cost more than
-the whole logger does now), hands the decoded values to :class:`~crane_control.csvlog.RunLog`,
-flushes it from a timer, snapshots the parameters of the other nodes through their
-parameter services, records ``/parameter_events`` and reports on ``/diagnostics``.
+and ``joint_states`` as raw CDR bytes, decodes them with the contract's codec (the one the
+controller encodes with: :mod:`crane_msgs_py.controller_state`; rclpy's message objects
+would cost more than the whole logger), hands the values to
+:class:`~crane_control.csvlog.runlog.RunLog`, flushes it from a timer, snapshots the
+parameters of the other nodes through their parameter services, records
+``/parameter_events`` and reports on ``/diagnostics``.
 
 Nothing is logged from the message callbacks: notes (lost records, a disk error) are
 collected by the run log and reported from the flush timer. See ``docs/logger.md`` for the
@@ -29,17 +31,12 @@ from rclpy.qos import qos_profile_parameter_events
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from crane_control.csvlog import (
-    Float64MultiArrayDecoder,
-    ParamHistory,
-    RunFolderError,
-    RunLog,
-    default_run_folder,
-    joint_state_stamp,
-    params_yaml,
-    validate_settings,
-)
-from crane_msgs_py.convert import CONTROLLER_STATE_HEADER, stamp_to_seconds
+from crane_control.csvlog.files import RunFolderError, default_run_folder
+from crane_control.csvlog.paramlog import ParamHistory, params_yaml
+from crane_control.csvlog.runlog import RunLog, validate_settings
+from crane_msgs_py.cdr import joint_state_stamp
+from crane_msgs_py.controller_state import CONTROLLER_STATE_HEADER, RecordDecoder
+from crane_msgs_py.convert import stamp_to_seconds
 from crane_msgs_py.params import LiveParameters, float_descriptor, string_descriptor
 from crane_msgs_py.qos import DIAGNOSTICS_QOS, LOGGING_QOS, RECORD_QOS
 from crane_msgs_py.runtime import StartupError, run_nodes
@@ -64,10 +61,7 @@ EVENT_LATENCY_S = 0.02
 (``event_latency_ns`` of :func:`crane_msgs_py.runtime.run_nodes`; at most
 ``flush_period``). Nothing of the logger is urgent, and taking 2 x 20 records per wake-up
 instead of one each saves ~2000 wake-ups of its main thread a second; the queues hold 1 s
-(``LOGGING_QOS``, ``RECORD_QOS``). A/B with ``scripts/bench`` (docs/performance.md): 0
-(each event at once) cost the logger 29-32 % of a core against 16-19 % at 20 ms, and 5 ms
-22 %, with no fewer missed control updates: the bursts do not delay the controller
-measurably."""
+(``LOGGING_QOS``, ``RECORD_QOS``). Measured in docs/performance.md."""
 
 
 def _plain(v: object) -> object:
@@ -178,7 +172,7 @@ class CraneLogger(Node):
         # this stops moving (crane_msgs_py.runtime.drain).
         self.events_handled = 0
         self._last_sync = time.monotonic()
-        self._decoder = Float64MultiArrayDecoder()
+        self._decoder = RecordDecoder()
         self._history = ParamHistory()
         self._last_diag_lost = 0
         self._error_reported = False
