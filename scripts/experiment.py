@@ -15,25 +15,30 @@ from __future__ import annotations
 import argparse
 import datetime as dt
 import os
-import shutil
 import signal
-import subprocess
 import sys
 import time
 from pathlib import Path
 
+from crane_control.laws import LAWS
+from crane_control.scenarios import CASES, GAINS_FILE, TESTBED_FILE
+from crane_control.tools.graph import DISCOVERY_WINDOW_S, Graph, wait_for_graph
+from crane_control.tools.procs import Proc, executable, exit_reason
+from crane_control.tools.runs import (
+    StartError,
+    check_out,
+    finish,
+    keep_node_logs,
+    make_folders,
+    node_log_folder,
+    progress,
+    remove_created,
+)
 from crane_msgs_py.domain import hold_domain_or_exit
 
 ROOT = Path(__file__).resolve().parents[1]
 INSTALL = ROOT / "install"
 PARAMS = ROOT / "params"
-CASES = {
-    "nominal": None,
-    "heavy_payload": "case1_heavy_payload.yaml",
-    "short_cable": "case2_short_cable.yaml",
-    "disturbance": "case3_disturbance.yaml",
-}
-LAWS = ("apdsmc", "lqr", "ecc", "smc", "pd")
 RATE_HZ = 1000.0
 INTERRUPTED = 130
 """Exit status of a run stopped by Ctrl-C / SIGINT (128 + SIGINT, as a shell reports it)."""
@@ -63,7 +68,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         epilog=EXIT_STATUS,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--law", choices=LAWS, default="apdsmc", help="control law (apdsmc)")
+    p.add_argument("--law", choices=tuple(LAWS), default="apdsmc", help="control law (apdsmc)")
     p.add_argument("--case", choices=tuple(CASES), default="nominal", help="paper case")
     p.add_argument("--duration", type=float, default=20.0, help="run length [s] (20)")
     p.add_argument(
@@ -101,276 +106,14 @@ def check_params_files(paths: list[Path]) -> list[str]:
     return [f"--params {e}" for e in check_files(paths)]
 
 
-def exe(package: str, name: str) -> str:
-    path = INSTALL / package / "lib" / package / name
-    if not path.exists():
-        sys.exit(f"error: {path} is not installed; run scripts/setup")
-    return str(path)
-
-
-class Proc:
-    """A node process with its own process group and a log file in the run folder."""
-
-    def __init__(self, name: str, argv: list[str], log: Path) -> None:
-        self.name = name
-        self.log = log
-        self._fh = open(log, "wb")
-        from crane_msgs_py.childproc import die_with_parent  # dies with this script
-
-        self.p = subprocess.Popen(
-            argv,
-            stdout=self._fh,
-            stderr=subprocess.STDOUT,
-            stdin=subprocess.DEVNULL,
-            start_new_session=True,
-            preexec_fn=die_with_parent,
-        )
-
-    def alive(self) -> bool:
-        return self.p.poll() is None
-
-    def stop(self, timeout: float = 5.0) -> int:
-        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-            if self.p.poll() is not None:
-                break
-            os.killpg(self.p.pid, sig)
-            try:
-                self.p.wait(timeout)
-                break
-            except subprocess.TimeoutExpired:
-                print(f"  {self.name} did not stop on {sig.name}", file=sys.stderr)
-        rc = self.p.wait()
-        self._fh.close()
-        return rc
-
-    def tail(self, n: int = 15) -> str:
-        self._fh.flush()
-        return "\n".join(self.log.read_text(errors="replace").splitlines()[-n:])
-
-
-def last_csv_row(path: Path) -> dict[str, str] | None:
-    """Header and last complete line of a growing CSV, cheaply (reads the tail only)."""
-    try:
-        with open(path, "rb") as f:
-            header = f.readline().decode().strip().split(",")
-            f.seek(0, os.SEEK_END)
-            size = f.tell()
-            f.seek(max(0, size - 4096))
-            lines = f.read().decode(errors="replace").split("\n")
-    except OSError:
-        return None
-    full = [ln for ln in lines[:-1] if ln and not ln.startswith(header[0])]
-    if not full:
-        return None
-    vals = full[-1].split(",")
-    return dict(zip(header, vals, strict=False)) if len(vals) == len(header) else None
-
-
-def progress(run: Path, t_wall: float, duration: float) -> str:
-    from crane_control.report import log_parts
-
-    parts = log_parts(run) if run.is_dir() else []
-    row = last_csv_row(parts[-1]) if parts else None
-    if row is None:
-        return f"  {t_wall:5.1f} s  waiting for the first control step"
-    import math
-
-    return (
-        f"  {t_wall:5.1f}/{duration:.0f} s  t={float(row['time_s']):6.2f} s  "
-        f"x={float(row['x_m']):+.3f} m  θ={math.degrees(float(row['theta_rad'])):+6.2f}°  "
-        f"F={float(row['force_n']):+6.1f} N"
-    )
-
-
 GRAPH_TIMEOUT_S = 60.0
 """Longest wait for the logger and the controller to appear on the ROS graph [s]."""
-
-DISCOVERY_WINDOW_S = 4.0
-"""How long the graph is watched for crane nodes before anything starts [s]. A node
-already on the domain becomes visible to a new participant only when it next announces
-itself, and Fast DDS announces every 3 s (measured on this VM: 0-2.7 s, docs/safety.md);
-the last second is for a loaded machine's pauses and for the endpoints that follow."""
-
-NAMES_SETTLE_S = 0.5
-"""After a first sight of a crane node, how much longer to watch for the names [s]."""
-
-CRANE_NODES = ("crane_sim", "crane_controller", "crane_logger", "crane_driver")
-"""Node names of the suite: one of them on the domain means another run is there."""
-
-
-def graph_ready(node) -> bool:
-    """Whether ``node`` sees the controller's controller_state publisher and
-    force_command publisher, and the logger's controller_state subscription and both
-    joint_states subscriptions (controller and logger) on the ROS graph."""
-    from crane_msgs_py.topics import CONTROLLER_STATE, FORCE_COMMAND, JOINT_STATES
-
-    return (
-        node.count_publishers("/" + CONTROLLER_STATE) >= 1
-        and node.count_subscribers("/" + CONTROLLER_STATE) >= 1
-        and node.count_subscribers("/" + JOINT_STATES) >= 2
-        and node.count_publishers("/" + FORCE_COMMAND) >= 1
-    )
-
-
-def crane_nodes_seen(node) -> list[str]:
-    """What of a crane run ``node`` sees on the graph: the suite's nodes by name, and any
-    other node with a publisher or subscription on joint_states, force_command or
-    controller_state (in any namespace)."""
-    from crane_msgs_py.topics import CONTROLLER_STATE, FORCE_COMMAND, JOINT_STATES
-
-    own = node.get_fully_qualified_name()
-
-    def fq(ns: str, name: str) -> str:
-        return ns.rstrip("/") + "/" + name
-
-    found = [
-        fq(ns, name)
-        for name, ns in node.get_node_names_and_namespaces()
-        if name in CRANE_NODES and fq(ns, name) != own
-    ]
-    topics = (JOINT_STATES, FORCE_COMMAND, CONTROLLER_STATE)
-    for topic, _ in node.get_topic_names_and_types():
-        if topic.rsplit("/", 1)[-1] not in topics:
-            continue
-        for kind, infos in (
-            ("publisher", node.get_publishers_info_by_topic(topic)),
-            ("subscriber", node.get_subscriptions_info_by_topic(topic)),
-        ):
-            for info in infos:
-                who = fq(info.node_namespace, info.node_name)
-                if who != own and who not in found:
-                    found.append(f"{who} ({kind} of {topic})")
-    return found
-
-
-class Graph:
-    """This process's view of the ROS graph: one node in a context of its own, with
-    rclpy's signal handlers left out (Ctrl-C stays a KeyboardInterrupt here)."""
-
-    def __init__(self) -> None:
-        import rclpy
-        import rclpy.context
-        import rclpy.executors
-        from rclpy.signals import SignalHandlerOptions
-
-        self._ctx = rclpy.context.Context()
-        rclpy.init(context=self._ctx, signal_handler_options=SignalHandlerOptions.NO)
-        self.node = rclpy.create_node(
-            "experiment_runner", context=self._ctx, start_parameter_services=False
-        )
-        self._ex = rclpy.executors.SingleThreadedExecutor(context=self._ctx)
-        self._ex.add_node(self.node)
-
-    def spin(self, seconds: float) -> None:
-        self._ex.spin_once(timeout_sec=seconds)
-
-    def crane_nodes(self, window: float) -> list[str]:
-        """:func:`crane_nodes_seen` after watching the graph for ``window`` seconds (less
-        when something is seen earlier)."""
-        deadline = time.monotonic() + window
-        while True:
-            found = crane_nodes_seen(self.node)
-            if found:
-                # an endpoint can be seen before its node's name: a moment for the names
-                time.sleep(NAMES_SETTLE_S)
-                return crane_nodes_seen(self.node) or found
-            if time.monotonic() >= deadline:
-                return found
-            time.sleep(0.05)  # the graph is updated by the middleware's own threads
-
-    def close(self) -> None:
-        self._ctx.try_shutdown()
-
-
-def wait_for_graph(graph: Graph, procs: list[Proc], timeout: float) -> str:
-    """Wait until the controller publishes controller_state and subscribes joint_states and
-    the logger subscribes both, as this process sees the graph; "" then, else the reason.
-
-    The plant starts only then, so that under load (discovery can take seconds) the first
-    samples and records are not sent before the logger's subscriptions are matched: a lost
-    first record would shift a lock-step log against the pure model.
-    """
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if graph_ready(graph.node):
-            # the graph is what this process sees; give the nodes' own matching a moment
-            time.sleep(0.5)
-            return ""
-        for p in procs:
-            if not p.alive():
-                return exit_reason(p, "during start-up")
-        graph.spin(0.05)
-    return f"the logger and the controller did not appear within {timeout:.0f} s"
-
-
-def exit_reason(p: Proc, when: str) -> str:
-    """Why ``p`` exited: its status and the line of its log that says why (a node that
-    refuses a start parameter prints one ``error: ...`` line and exits 2)."""
-    text = p.log.read_text(errors="replace") if p.log.exists() else ""
-    lines = [ln.strip() for ln in text.splitlines()[-40:] if ln.strip()]
-    said = [ln for ln in lines if ln.startswith("error:") or "Error" in ln] or lines[-1:]
-    why = said[-1] if said else "no output"
-    return f"{p.name} exited {when} (status {p.p.returncode}): {why}"
-
-
-class StartError(Exception):
-    """The run could not start; ``status`` 2 when the input is to blame (a parameter a
-    node refused), 1 otherwise."""
-
-    def __init__(self, message: str, status: int = 1) -> None:
-        super().__init__(message)
-        self.status = status
 
 
 def fail(message: str) -> int:
     """One line on stderr for bad input; the exit status 2."""
     print(f"{PROG}: error: {message}", file=sys.stderr)
     return 2
-
-
-def check_out(run: Path) -> str:
-    """Reason ``--out`` cannot be a new run folder, or "" (checked before anything starts)."""
-    if os.path.lexists(run):
-        return f"--out {run} exists; choose another --out (runs are never overwritten)"
-    probe = run.parent
-    while not os.path.exists(probe) and probe != probe.parent:
-        probe = probe.parent
-    if not os.path.isdir(probe):
-        return f"--out {run}: {probe} is not a folder"
-    if not os.access(probe, os.W_OK | os.X_OK):
-        return f"--out {run}: {probe} is not writable"
-    return ""
-
-
-def make_folders(run: Path, node_logs: Path) -> list[Path]:
-    """Create ``run``'s missing parents and the hidden node-log folder beside it; returns
-    the folders created, deepest last (what a failed start removes again)."""
-    missing = [d for d in (*reversed(run.parents), node_logs) if not d.exists()]
-    made: list[Path] = []
-    for d in missing:
-        try:
-            d.mkdir()
-        except OSError as e:
-            remove_created(made)
-            raise StartError(f"--out {run}: cannot create {d}: {e.strerror or e}", 2) from e
-        made.append(d)
-    return made
-
-
-def remove_created(folders: list[Path], run: Path | None = None) -> None:
-    """Undo a start that failed: the run folder the logger created (it did not exist
-    before: :func:`check_out`), then ``folders`` from the deepest (only if empty, except
-    the node-log folder, which is ours alone)."""
-    if run is not None and run.is_dir():
-        shutil.rmtree(run, ignore_errors=True)
-    for d in reversed(folders):
-        if d.name.startswith(".") and d.name.endswith(".nodes"):
-            shutil.rmtree(d, ignore_errors=True)
-        else:
-            try:
-                d.rmdir()
-            except OSError:
-                pass
 
 
 def main(argv: list[str]) -> int:
@@ -386,10 +129,10 @@ def main(argv: list[str]) -> int:
     reason = check_out(run)
     if reason:
         return fail(reason)
-    node_logs = run.parent / f".{run.name}.nodes"
+    node_logs = node_log_folder(run)
     mode = "lockstep" if a.lockstep else "realtime"
     for package, name in NODE_EXECUTABLES:
-        exe(package, name)  # exits with the reason before anything is created
+        executable(INSTALL, package, name)  # exits with the reason before anything is created
     print(
         f"experiment: law={a.law} case={a.case} duration={a.duration:g} s mode={mode}\n"
         f"  run folder {run}\n  ROS_DOMAIN_ID={domain} (join the run from another shell "
@@ -434,18 +177,6 @@ def main(argv: list[str]) -> int:
     return rc
 
 
-def keep_node_logs(run: Path, node_logs: Path, made: list[Path]) -> None:
-    """After a failure mid-run: the node logs go into the run folder (beside the partial
-    log), or everything goes when the logger never created the folder."""
-    if run.is_dir():
-        for f in node_logs.iterdir():
-            f.rename(run / f"node-{f.name}")
-        node_logs.rmdir()
-        print(f"  the partial run and the node logs are in {run}")
-    else:
-        remove_created(made)
-
-
 def params_args(files: list[str]) -> list[str]:
     out: list[str] = []
     for f in files:
@@ -455,8 +186,9 @@ def params_args(files: list[str]) -> list[str]:
 
 def param_files(a: argparse.Namespace) -> tuple[list[str], list[str], list[str]]:
     """The testbed's, the case's and the user's parameter files."""
-    common = [str(PARAMS / "testbed.yaml")]
-    case = [str(PARAMS / CASES[a.case])] if CASES[a.case] else []
+    common = [str(PARAMS / TESTBED_FILE)]
+    overlay = CASES[a.case].params_file
+    case = [str(PARAMS / overlay)] if overlay else []
     user = [str(f.resolve()) for f in a.params]
     return common, case, user
 
@@ -478,7 +210,7 @@ def run_nodes(
         logger = Proc(
             "logger",
             [
-                exe("crane_control", "logger"),
+                executable(INSTALL, "crane_control", "logger"),
                 "--ros-args",
                 "-p",
                 f"output_dir:={run}",
@@ -491,9 +223,9 @@ def run_nodes(
         controller = Proc(
             "controller",
             [
-                exe("crane_control", "controller"),
+                executable(INSTALL, "crane_control", "controller"),
                 "--ros-args",
-                *params_args([*common, str(PARAMS / "table1.yaml"), *user]),
+                *params_args([*common, str(PARAMS / GAINS_FILE), *user]),
                 "-p",
                 f"law:={a.law}",
             ],
@@ -517,7 +249,7 @@ def run_nodes(
         sim = Proc(
             "sim",
             [
-                exe("crane_sim", "sim"),
+                executable(INSTALL, "crane_sim", "sim"),
                 "--ros-args",
                 *params_args([*common, *case, *user]),
                 *sim_extra,
@@ -550,7 +282,7 @@ def run_nodes(
     bad = {k: v for k, v in rcs.items() if v not in (0, -signal.SIGINT)}
     if bad:
         print(f"warning: exit status {bad}; node logs in {node_logs}")
-    rc = finish(a, run, node_logs, mode)
+    rc = finish(run, node_logs, f"{a.law} — {a.case} ({mode})")
     return INTERRUPTED if interrupted else rc
 
 
@@ -565,7 +297,7 @@ def run_in_process(
     common, case, user = param_files(a)
     steps = round(a.duration * RATE_HZ)
     mode = "lockstep" if a.lockstep else "realtime"
-    files = [*common, str(PARAMS / "table1.yaml"), *case, *user]
+    files = [*common, str(PARAMS / GAINS_FILE), *case, *user]
     argv = [sys.executable, "-m", "crane_control.bringup", "--ros-args", *params_args(files)]
     argv += [
         "-p",
@@ -610,7 +342,7 @@ def run_in_process(
         print(f"error: the in-process bringup exited with status {rc}:")
         print((node_logs / "bringup.log").read_text(errors="replace")[-2000:])
         return INTERRUPTED if interrupted else 1
-    rc = finish(a, run, node_logs, mode)
+    rc = finish(run, node_logs, f"{a.law} — {a.case} ({mode})")
     return INTERRUPTED if interrupted else rc
 
 
@@ -632,59 +364,6 @@ def watch_run(a: argparse.Namespace, run: Path, ender: Proc, others: list[Proc])
             next_print += 1.0
         time.sleep(0.05)
     return ""
-
-
-def finish(a: argparse.Namespace, run: Path, node_logs: Path, mode: str) -> int:
-    """Move the node logs into the run folder, then write metrics.json and plot.png from
-    the whole log (every part file)."""
-    for f in node_logs.iterdir():
-        f.rename(run / f"node-{f.name}")
-    node_logs.rmdir()
-
-    from crane_control.report import (
-        load_run_log,
-        plot_run,
-        run_metrics,
-        summary_lines,
-        write_metrics,
-    )
-
-    try:
-        df, files = load_run_log(run)
-    except FileNotFoundError as e:
-        print(f"error: {e}")
-        return 1
-    if len(df) < 2:
-        print(f"error: the log of {run} has {len(df)} rows")
-        return 1
-    m = run_metrics(df)
-    write_metrics(m, run / "metrics.json")
-    plot_run(df, run / "plot.png", title=f"{a.law} — {a.case} ({mode})")
-    where = (
-        files[0].name
-        if len(files) == 1
-        else f"{len(files)} parts: " + ", ".join(f.name for f in files)
-    )
-    print(f"\n{len(df)} control steps logged over {df['time_s'].iloc[-1]:.3f} s ({where});")
-    print("metrics:")
-    for line in summary_lines(m):
-        print("  " + line)
-    print(f"files: {', '.join(sorted(p.name for p in run.iterdir()))}\n  in {run}")
-    summary = read_summary(run / "summary.json")
-    if not summary.get("plant_log_complete", True):
-        print(f"warning: {summary.get('plant_log_note', 'the plant log is incomplete')}")
-    return 0
-
-
-def read_summary(path: Path) -> dict:
-    """The logger's summary.json, or {} when it is missing or unreadable (the log itself is
-    what the report is made from)."""
-    import json
-
-    try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError):
-        return {}
 
 
 if __name__ == "__main__":

@@ -20,16 +20,12 @@ import sys
 import time
 from pathlib import Path
 
+from crane_control.tools.procstat import cpu_seconds
 from crane_msgs_py.childproc import die_with_parent
+from crane_msgs_py.domain import hold_domain_or_exit
 
 ROOT = Path(__file__).resolve().parents[1]
 SIM = ROOT / "install" / "crane_sim" / "lib" / "crane_sim" / "sim"
-
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench import cpu_seconds  # noqa: E402 - scripts/ is not a package
-
-from crane_msgs_py.domain import hold_domain_or_exit  # noqa: E402
 
 
 def _percentile(sorted_values: list[float], q: float) -> float:

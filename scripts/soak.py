@@ -1,6 +1,6 @@
 """Soak: simulator + controller + logger in real time for a long run, watched for leaks.
 
-    scripts/soak --duration 600          # the 10-minute soak of issue 8 (row 18)
+    scripts/soak --duration 600          # the 10-minute soak (docs/safety.md, row 18)
     scripts/soak --duration 20 --json f  # the short version the tests run
 
 The three nodes run as separate processes, as ``ros2 run`` starts them (APD-SMC, Table I
@@ -31,21 +31,31 @@ check fails, 2 for bad options.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
-import re
-import statistics
 import sys
-import threading
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from experiment import PARAMS, ROOT, Proc, exe, graph_ready
-
+from crane_control.scenarios import GAINS_FILE, TESTBED_FILE
+from crane_control.tools.procs import Proc, executable, json_line
+from crane_control.tools.procstat import rss_kb
+from crane_control.tools.runs import count_lines, move_node_logs, node_log_folder, read_summary
+from crane_control.tools.soak import (
+    STATUS_NAMES,
+    Monitor,
+    floats_after,
+    json_text,
+    last_int,
+    rate_drift,
+    rounded,
+    spread,
+)
 from crane_msgs_py.domain import hold_domain_or_exit
+
+ROOT = Path(__file__).resolve().parents[1]
+INSTALL = ROOT / "install"
+PARAMS = ROOT / "params"
 
 GRAPH_TIMEOUT_S = 60.0
 """Longest wait for the logger and the controller to appear on the graph [s]."""
@@ -57,217 +67,9 @@ them does not prove they have matched each other yet."""
 SETTLE_TIMEOUT_S = 10.0
 """Longest wait for the controller's count to settle after the simulator stopped [s]."""
 
-STATUS_NAMES = {
-    "sim": "crane_sim: plant",
-    "controller": "crane_controller: control loop",
-    "logger": "crane_logger: csv log",
-}
-"""The DiagnosticStatus name of each node."""
-
 
 class _SoakError(Exception):
     """The run cannot go on: the message says why."""
-
-
-def rss_kb(pid: int) -> int:
-    """Resident memory of a process [kB] (0 once it is gone)."""
-    try:
-        with open(f"/proc/{pid}/status") as f:
-            for line in f:
-                if line.startswith("VmRSS:"):
-                    return int(line.split()[1])
-    except OSError:
-        pass
-    return 0
-
-
-def count_lines(path: Path, state: dict) -> int:
-    """Data rows of a growing CSV, reading only what was appended since the last call."""
-    try:
-        with open(path, "rb") as f:
-            f.seek(state.get("pos", 0))
-            chunk = f.read()
-    except OSError:
-        return 0
-    # count whole lines only; a half-written last line is counted next time
-    nl = chunk.count(b"\n")
-    if nl:
-        state["pos"] = state.get("pos", 0) + chunk.rfind(b"\n") + 1
-        state["lines"] = state.get("lines", 0) + nl
-    return max(0, state.get("lines", 0) - 1)  # minus the header
-
-
-class Monitor:
-    """An rclpy node in this process, spun in a thread: the graph and ``/diagnostics``.
-
-    It subscribes to ``/diagnostics`` only (about 3 messages a second), so it adds no
-    load to the 1 kHz loop.
-    """
-
-    def __init__(self) -> None:
-        import rclpy
-        from diagnostic_msgs.msg import DiagnosticArray
-        from rclpy.context import Context
-        from rclpy.signals import SignalHandlerOptions
-
-        from crane_msgs_py.qos import DIAGNOSTICS_QOS
-        from crane_msgs_py.runtime import BackgroundSpin, make_executor
-        from crane_msgs_py.topics import DIAGNOSTICS
-
-        self._ctx = Context()
-        rclpy.init(context=self._ctx, signal_handler_options=SignalHandlerOptions.NO)
-        self.node = rclpy.create_node("crane_soak_monitor", context=self._ctx)
-        self._lock = threading.Lock()
-        self.statuses: dict[str, list[tuple[float, int, str, dict[str, str]]]] = {
-            k: [] for k in STATUS_NAMES
-        }
-        by_name = {v: k for k, v in STATUS_NAMES.items()}
-
-        def on_diag(msg) -> None:
-            now = time.monotonic()
-            for st in msg.status:
-                who = by_name.get(st.name)
-                if who is None:
-                    continue
-                level = ord(st.level) if isinstance(st.level, bytes) else int(st.level)
-                kv = {v.key: v.value for v in st.values}
-                with self._lock:
-                    self.statuses[who].append((now, level, st.message, kv))
-
-        self.node.create_subscription(DiagnosticArray, DIAGNOSTICS, on_diag, DIAGNOSTICS_QOS)
-        # rclpy's plain executor: three messages a second need no events executor, and
-        # this one's spin_once(timeout) is the long-proven path
-        self._ex = make_executor("single", context=self._ctx)
-        self._ex.add_node(self.node)
-        self.errors: list[str] = []
-        self._spin = BackgroundSpin(self._ex, on_error=self._spin_error)
-
-    def _spin_error(self, e: Exception) -> None:  # keep listening; the figures say it happened
-        self.errors.append(f"{type(e).__name__}: {e}")
-        print(f"warning: monitor: {self.errors[-1]}", file=sys.stderr)
-
-    def history(self, who: str) -> list[tuple[float, int, str, dict[str, str]]]:
-        with self._lock:
-            return list(self.statuses[who])
-
-    def wait_graph(self, timeout: float, alive) -> bool:
-        """Wait until the controller and the logger are on the graph: the controller's
-        record publisher, the logger's record subscription, both joint_states
-        subscriptions and the controller's force_command publisher."""
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if graph_ready(self.node):
-                return True
-            if not alive():
-                return False
-            time.sleep(0.05)
-        return False
-
-    def settled(self, who: str, key: str, after: float, timeout: float) -> int | None:
-        """The value of ``key`` once two statuses of ``who`` received after ``after``
-        [monotonic s] agree (the count has stopped changing), or None."""
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            vals = [kv.get(key) for t, _, _, kv in self.history(who) if t > after]
-            if len(vals) >= 2 and vals[-1] is not None and vals[-1] == vals[-2]:
-                return int(vals[-1])
-            time.sleep(0.05)
-        seen = [(round(t - after, 2), kv.get(key)) for t, _, _, kv in self.history(who)[-12:]]
-        alive = self._spin.alive()
-        n = self.node
-        print(
-            f"warning: {who}'s {key} did not settle; last statuses (s after, value): {seen}; "
-            f"on the graph: {n.count_publishers('/force_command')} force_command publishers, "
-            f"{n.count_publishers('/joint_states')} joint_states publishers; "
-            f"monitor thread alive: {alive}"
-        )
-        return None
-
-    def close(self) -> None:
-        self._spin.stop()
-        self._ex.shutdown()
-        self.node.destroy_node()
-        self._ctx.try_shutdown()
-
-
-def _floats(hist, key: str, after: float) -> list[float]:
-    out = []
-    for t, _, _, kv in hist:
-        if t >= after and key in kv:
-            try:
-                v = float(kv[key])
-            except ValueError:
-                continue
-            if math.isfinite(v):
-                out.append(v)
-    return out
-
-
-def _last_int(hist, key: str) -> int | None:
-    for _, _, _, kv in reversed(hist):
-        if key in kv:
-            try:
-                return int(kv[key])
-            except ValueError:
-                return None
-    return None
-
-
-def _spread(values: list[float]) -> dict[str, float] | None:
-    if not values:
-        return None
-    return {
-        "min": round(min(values), 1),
-        "median": round(statistics.median(values), 1),
-        "max": round(max(values), 1),
-    }
-
-
-def rate_drift(
-    samples: list[dict], warmup: float
-) -> tuple[float | None, float | None, float | None]:
-    """Rows per second over the first and the second half of the samples after the
-    warm-up [Hz], and the drift of the second against the first [%].
-
-    Windows of one sample are too noisy on a VM that pauses 150 ms, so the halves are
-    long. A figure that cannot be formed is None, never NaN: fewer than three samples
-    after the warm-up (a run shorter than two sampling periods after it), halves of no
-    length, or no row in the first half (no drift relative to nothing).
-    """
-    after = [s for s in samples if s["t"] >= warmup]
-    if len(after) < 3:
-        return None, None, None
-    mid = after[len(after) // 2]
-
-    def rate(a: dict, b: dict) -> float | None:
-        return (b["rows"] - a["rows"]) / (b["t"] - a["t"]) if b["t"] > a["t"] else None
-
-    first, second = rate(after[0], mid), rate(mid, after[-1])
-    if first is None or second is None or first <= 0.0:
-        return first, second, None
-    return first, second, 100.0 * (second - first) / first
-
-
-def without_nan(value: object) -> object:
-    """``value`` with every non-finite float (in dicts, lists, tuples) replaced by None,
-    so JSON gets ``null`` where a figure is undefined."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: without_nan(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [without_nan(v) for v in value]
-    return value
-
-
-def json_text(fig: dict) -> str:
-    """The figures as JSON: undefined ones are ``null``; a NaN left anywhere raises
-    instead of writing text that JSON parsers refuse."""
-    return json.dumps(without_nan(fig), indent=2, allow_nan=False)
-
-
-def _rounded(v: float | None, ndigits: int) -> float | None:
-    return None if v is None else round(v, ndigits)
 
 
 DEFAULT_SAMPLE_S = 10.0
@@ -323,7 +125,7 @@ def main(argv: list[str]) -> int:
         print(f"error: {run} exists")
         return 2
     run.parent.mkdir(parents=True, exist_ok=True)
-    logs = run.parent / f".{run.name}.nodes"
+    logs = node_log_folder(run)
     logs.mkdir()
     print(
         f"soak: {a.duration:g} s realtime, sample every {a.sample:g} s, warm-up {warmup:g} s\n"
@@ -332,7 +134,7 @@ def main(argv: list[str]) -> int:
         f"  load average {' '.join(f'{v:.2f}' for v in os.getloadavg())}",
         flush=True,
     )
-    testbed = ["--params-file", str(PARAMS / "testbed.yaml")]
+    testbed = ["--params-file", str(PARAMS / TESTBED_FILE)]
     procs: dict[str, Proc] = {}
     rcs: dict[str, int] = {}
     samples: list[dict] = []
@@ -345,17 +147,22 @@ def main(argv: list[str]) -> int:
         monitor = Monitor()
         procs["logger"] = Proc(
             "logger",
-            [exe("crane_control", "logger"), "--ros-args", "-p", f"output_dir:={run}"],
+            [
+                executable(INSTALL, "crane_control", "logger"),
+                "--ros-args",
+                "-p",
+                f"output_dir:={run}",
+            ],
             logs / "logger.log",
         )
         procs["controller"] = Proc(
             "controller",
             [
-                exe("crane_control", "apdsmc"),
+                executable(INSTALL, "crane_control", "apdsmc"),
                 "--ros-args",
                 *testbed,
                 "--params-file",
-                str(PARAMS / "table1.yaml"),
+                str(PARAMS / GAINS_FILE),
             ],
             logs / "controller.log",
         )
@@ -365,7 +172,9 @@ def main(argv: list[str]) -> int:
             raise _SoakError("the logger and the controller did not come up")
         time.sleep(GRAPH_SETTLE_S)
         procs["sim"] = Proc(
-            "sim", [exe("crane_sim", "sim"), "--ros-args", *testbed], logs / "sim.log"
+            "sim",
+            [executable(INSTALL, "crane_sim", "sim"), "--ros-args", *testbed],
+            logs / "sim.log",
         )
         t0 = time.monotonic()
         while True:
@@ -408,19 +217,15 @@ def main(argv: list[str]) -> int:
             print(f"error: {failure}")
             for n, pr in procs.items():
                 print(f"--- {n} (exit status {rcs.get(n)}):\n{pr.tail()}")
-        for f in logs.iterdir():
-            f.rename(run / f"node-{f.name}")
-        logs.rmdir()
+        move_node_logs(run, logs)
 
     if not samples:
         return 1
-    timing = {}
-    m = re.search(r"LOOP_TIMING (\{.*\})", (run / "node-sim.log").read_text(errors="replace"))
-    if m:
-        timing = json.loads(m.group(1))
-    summary = (
-        json.loads((run / "summary.json").read_text()) if (run / "summary.json").exists() else {}
-    )
+    try:
+        timing = json_line(run / "node-sim.log", "LOOP_TIMING")
+    except RuntimeError:
+        timing = {}
+    summary = read_summary(run / "summary.json")
     rows_logged = summary.get("rows_written")
     base = next((s for s in samples if s["t"] >= warmup), samples[0])
     last = samples[-1]
@@ -449,14 +254,14 @@ def main(argv: list[str]) -> int:
         "disk_error": summary.get("disk_error"),
         "rss_growth_mb": {n: round(v, 2) for n, v in growth.items()},
         "rss_end_mb": {n: round(last[n] / 1024, 1) for n in procs},
-        "rate_first_half_hz": _rounded(first_rate, 1),
-        "rate_second_half_hz": _rounded(last_rate, 1),
-        "rate_drift_pct": _rounded(drift_pct, 3),
-        "sim_rate_hz_after_warmup": _spread(_floats(sim_h, "rate_achieved_hz", t_warm)),
-        "controller_rate_hz_after_warmup": _spread(_floats(ctl_h, "control_rate_hz", t_warm)),
-        "sim_overruns": _last_int(sim_h, "overruns"),
-        "sim_skipped_steps": _last_int(sim_h, "skipped_steps"),
-        "controller_stale_episodes": _last_int(ctl_h, "stale_episodes"),
+        "rate_first_half_hz": rounded(first_rate, 1),
+        "rate_second_half_hz": rounded(last_rate, 1),
+        "rate_drift_pct": rounded(drift_pct, 3),
+        "sim_rate_hz_after_warmup": spread(floats_after(sim_h, "rate_achieved_hz", t_warm)),
+        "controller_rate_hz_after_warmup": spread(floats_after(ctl_h, "control_rate_hz", t_warm)),
+        "sim_overruns": last_int(sim_h, "overruns"),
+        "sim_skipped_steps": last_int(sim_h, "skipped_steps"),
+        "controller_stale_episodes": last_int(ctl_h, "stale_episodes"),
         "exit_status": rcs,
         "monitor_errors": monitor.errors[:5] if monitor is not None else None,
     }

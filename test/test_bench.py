@@ -7,9 +7,10 @@ import math
 
 import pytest
 
+from crane_control.tools.bench import add_wake_share, evaluate_goals
+
 from helpers import load_script
 
-bench = load_script("bench")
 bench_wake = load_script("bench_wake")
 
 
@@ -30,7 +31,7 @@ def _run(floor_p50=400.0, floor_p99=1000.0, floor_missed=10.0, **suite) -> dict:
 
 
 def _verdicts(data: dict) -> dict[str, str]:
-    return {g["key"]: g["verdict"] for g in bench.evaluate_goals(data)}
+    return {g["key"]: g["verdict"] for g in evaluate_goals(data)}
 
 
 def test_the_round_trip_and_missed_goals_are_ratios_of_the_floor_of_the_same_run():
@@ -47,7 +48,7 @@ def test_the_round_trip_and_missed_goals_are_ratios_of_the_floor_of_the_same_run
 def test_a_quiet_floor_still_allows_half_a_percent_of_missed_updates():
     goal = next(
         g
-        for g in bench.evaluate_goals(_run(floor_missed=0.1, missed_pct=0.4))
+        for g in evaluate_goals(_run(floor_missed=0.1, missed_pct=0.4))
         if g["key"] == "suite.missed_pct"
     )
     assert goal["limit"] == pytest.approx(0.5)
@@ -74,7 +75,7 @@ def test_the_cpu_of_waking_is_wakeups_times_the_measured_price():
     data = _run()
     data["wake"] = {"us_per_wakeup": 50.0}
     data["suite"]["wakeups_per_s"] = {"plant": 4000.0, "controller": 3000.0}
-    bench.add_wake_share(data)
+    add_wake_share(data)
     assert data["suite"]["wake_cpu_pct"] == {
         "plant": pytest.approx(20.0),  # 4000/s x 50 us = 0.2 s/s
         "controller": pytest.approx(15.0),

@@ -180,9 +180,8 @@ STARTERS = {
         "from helpers import NodeProcess\np = NodeProcess([{exe!r}], Path({log!r}))\n"
     ),
     # the scripts' node processes (experiment, bench, soak)
-    "experiment.Proc": (
-        "from helpers import load_script\n"
-        "p = load_script('experiment').Proc('sim', [{exe!r}], Path({log!r}))\n"
+    "tools.procs.Proc": (
+        "from crane_control.tools.procs import Proc\np = Proc('sim', [{exe!r}], Path({log!r}))\n"
     ),
 }
 

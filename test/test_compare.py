@@ -10,12 +10,15 @@ import sys
 import pytest
 
 from crane_control.laws import LAWS
+from crane_control.scenarios import CASES, load_case, table1_gains
+from crane_control.tools.compare import default_out, parse_selection
 from crane_msgs_py.childproc import die_with_parent
-from crane_sim.model import CraneParams, case3_disturbance
+from crane_sim.model import CraneParams
 
 from helpers import ROOT, load_script
 
 SCRIPT = ROOT / "scripts" / "compare.py"
+PARAMS = ROOT / "params"
 
 
 @pytest.fixture(scope="module")
@@ -23,26 +26,22 @@ def compare():
     return load_script("compare")
 
 
-def test_cases_come_from_the_params_files_and_the_laws_keep_the_nominal_plant(compare):
-    for case, (plant_changes, has_disturbance) in {
-        "nominal": ({}, False),
-        "heavy_payload": ({"payload_mass": 2.05}, False),
-        "short_cable": ({"cable_length": 0.6}, False),
-        "disturbance": ({}, True),
-    }.items():
-        plant, disturbance, nominal, target = compare.load_case(case)
-        assert plant == CraneParams(**plant_changes)
+def test_cases_come_from_the_params_files_and_the_laws_keep_the_nominal_plant():
+    # what the registry says each case changes is what its file changes
+    for case in CASES.values():
+        plant, disturbance, nominal, target = load_case(case.name, PARAMS)
+        assert plant == CraneParams(**case.plant_changes)
         assert nominal == CraneParams()
         assert target == 0.6
-        assert (disturbance is not None) == has_disturbance
+        assert (disturbance is not None) == (case.disturbance is not None)
         if disturbance is not None:
-            d = case3_disturbance()
+            d = case.disturbance
             assert (disturbance.start, disturbance.end) == (d.start, d.end)
             assert disturbance.force == pytest.approx(d.force, rel=1e-5)
 
 
-def test_table1_gains_are_read_for_every_law(compare):
-    gains = compare.table1_gains()
+def test_table1_gains_are_read_for_every_law():
+    gains = table1_gains(PARAMS)
     assert set(gains) == set(LAWS)
     assert gains["apdsmc"]["sigma"] == (20.0, 20.0, 20.0)
     for law, g in gains.items():
@@ -61,15 +60,11 @@ def test_compare_writes_csv_markdown_and_one_figure_per_case(tmp_path):
     with open(out / "metrics.csv") as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == len(LAWS) * 4
-    assert {(row["case"], row["law"]) for row in rows} == {
-        (c, law)
-        for c in ("nominal", "heavy_payload", "short_cable", "disturbance")
-        for law in LAWS
-    }
+    assert {(row["case"], row["law"]) for row in rows} == {(c, law) for c in CASES for law in LAWS}
     assert all(math.isfinite(float(row["max_swing_deg"])) for row in rows)
     md = (out / "metrics.md").read_text()
     assert md.count("| apdsmc |") == 4 and "settling_time_s" in md
-    for case in ("nominal", "heavy_payload", "short_cable", "disturbance"):
+    for case in CASES:
         png = out / f"compare-{case}.png"
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
     # an existing, non-empty folder is never overwritten
@@ -109,20 +104,20 @@ def test_nonsense_options_are_refused_before_anything_runs(compare, tmp_path, ca
     assert not out.exists()  # nothing was created
 
 
-def test_a_selection_keeps_its_order_once_each_and_ignores_blanks(compare):
-    assert compare.parse_selection(" lqr, apdsmc,lqr,", ["apdsmc", "lqr"], "laws") == (
+def test_a_selection_keeps_its_order_once_each_and_ignores_blanks():
+    assert parse_selection(" lqr, apdsmc,lqr,", ["apdsmc", "lqr"], "laws") == (
         ["lqr", "apdsmc"],
         "",
     )
 
 
-def test_default_folders_of_compares_started_at_the_same_moment_never_collide(compare, tmp_path):
+def test_default_folders_of_compares_started_at_the_same_moment_never_collide(tmp_path):
     import datetime as dt
 
     now = dt.datetime(2026, 5, 1, 10, 0, 0, 123456)
-    first = compare.default_out(tmp_path, now)
-    second = compare.default_out(tmp_path, now)
-    third = compare.default_out(tmp_path, now)
+    first = default_out(tmp_path, now)
+    second = default_out(tmp_path, now)
+    third = default_out(tmp_path, now)
     assert first.name == "compare-20260501-100000-123456"
     assert (second.name, third.name) == (f"{first.name}-2", f"{first.name}-3")
     assert all(p.is_dir() and not any(p.iterdir()) for p in (first, second, third))

@@ -15,14 +15,15 @@ import pytest
 
 from crane_control import fastloop
 from crane_control.laws import LAWS, APDSMCLaw
+from crane_control.scenarios import CASES, load_case, table1_gains
 from crane_control.simulate import simulate
 from crane_sim.model import CraneParams, PayloadPulse, PlantState
 
-from helpers import load_script
+from helpers import ROOT
 
-COMPARE = load_script("compare")
-PARAM_CASES = tuple(COMPARE.CASES)  # every case of params/ (testbed.yaml + the case files)
-TABLE1 = COMPARE.table1_gains()["apdsmc"]
+PARAMS = ROOT / "params"
+PARAM_CASES = tuple(CASES)  # every case of params/ (testbed.yaml + the case files)
+TABLE1 = table1_gains(PARAMS)["apdsmc"]
 
 GAINS = {
     "table1": TABLE1,
@@ -63,7 +64,7 @@ def assert_identical(fast, ref, law_fast, law_ref):
 @pytest.mark.parametrize("gains", GAINS)
 @pytest.mark.parametrize("case", PARAM_CASES)
 def test_fast_kernel_equals_the_general_loop_on_every_params_case(case, gains):
-    plant, disturbance, nominal, target = COMPARE.load_case(case)
+    plant, disturbance, nominal, target = load_case(case, PARAMS)
     run = run_both(
         GAINS[gains], nominal, plant=plant, duration=20.0, target=target,
         payload_force=disturbance,

@@ -34,6 +34,14 @@ PURE_MODULES = [
     "crane_control.driver_core",
     "crane_control.controller_params",
     "crane_control.paramfiles",
+    "crane_control.scenarios",
+    "crane_control.tools.procs",
+    "crane_control.tools.runs",
+    "crane_control.tools.procstat",
+    "crane_control.tools.graph",
+    "crane_control.tools.compare",
+    "crane_control.tools.bench",
+    "crane_control.tools.soak",
 ]
 FORBIDDEN = ("rclpy", "sensor_msgs", "std_msgs", "rcl_interfaces", "diagnostic_msgs")
 

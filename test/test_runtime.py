@@ -11,11 +11,10 @@ import pytest
 from rclpy.node import Node
 from std_msgs.msg import Float64
 
+from crane_control.tools.procstat import rss_kb
 from crane_msgs_py.childproc import die_with_parent
 from crane_msgs_py.qos import CONTROL_QOS
 from crane_msgs_py.runtime import DRAIN_IDLE_CALLS, PolledSubscription, drain, make_executor
-
-from helpers import load_script
 
 pytestmark = [pytest.mark.node, pytest.mark.timeout(60)]
 
@@ -186,9 +185,6 @@ def test_a_background_publisher_sends_every_message_in_order_and_counts_what_it_
         out.stop()
         ex.shutdown()
         node.destroy_node()
-
-
-rss_kb = load_script("soak").rss_kb
 
 
 class _Queue:

@@ -7,9 +7,11 @@ import math
 
 import pytest
 
+from crane_control.tools.soak import json_text, rate_drift
+
 from helpers import load_script
 
-soak = load_script("soak")
+soak = load_script("soak")  # its own argument parsing
 
 
 def _samples(times: list[float], rate_hz: float = 1000.0) -> list[dict]:
@@ -50,7 +52,7 @@ def test_without_the_drift_check_a_run_shorter_than_its_sampling_is_allowed():
 def test_the_rate_drift_compares_the_two_halves_after_the_warm_up():
     samples = _samples([0.0, 10.0, 20.0, 30.0])
     samples[-1]["rows"] -= 100  # the second half 1 % slower
-    first, second, drift = soak.rate_drift(samples, warmup=10.0)
+    first, second, drift = rate_drift(samples, warmup=10.0)
     assert (first, second) == (1000.0, 990.0)
     assert drift == pytest.approx(-1.0)
 
@@ -65,7 +67,7 @@ def test_the_rate_drift_compares_the_two_halves_after_the_warm_up():
     ],
 )
 def test_a_drift_that_cannot_be_measured_is_none_not_nan(times, warmup):
-    first, second, drift = soak.rate_drift(_samples(times), warmup)
+    first, second, drift = rate_drift(_samples(times), warmup)
     assert drift is None
     for v in (first, second):
         assert v is None or math.isfinite(v)
@@ -73,12 +75,12 @@ def test_a_drift_that_cannot_be_measured_is_none_not_nan(times, warmup):
 
 def test_no_rows_in_the_first_half_gives_no_drift():
     samples = [{"t": 0.0, "rows": 0}, {"t": 1.0, "rows": 0}, {"t": 2.0, "rows": 500}]
-    assert soak.rate_drift(samples, 0.0) == (0.0, 500.0, None)
+    assert rate_drift(samples, 0.0) == (0.0, 500.0, None)
 
 
 def test_the_json_figures_never_hold_nan():
     fig = {"a": math.nan, "b": [1.0, math.inf, {"c": -math.inf}], "d": (2, "x"), "e": None}
-    text = soak.json_text(fig)
+    text = json_text(fig)
     assert json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} in the JSON")) == {
         "a": None,
         "b": [1.0, None, {"c": None}],

@@ -1,0 +1,120 @@
+"""What a script sees of the ROS graph: whether the suite's nodes are up and matched, and
+whether another run's nodes are already on the domain (rclpy, imported when used)."""
+
+from __future__ import annotations
+
+import time
+
+from crane_control.tools.procs import Proc, exit_reason
+from crane_msgs_py.topics import CONTROLLER_STATE, FORCE_COMMAND, JOINT_STATES
+
+DISCOVERY_WINDOW_S = 4.0
+"""How long the graph is watched for crane nodes before anything starts [s]. A node
+already on the domain becomes visible to a new participant only when it next announces
+itself, and Fast DDS announces every 3 s (measured: docs/safety.md); the last second is
+for a loaded machine's pauses and for the endpoints that follow."""
+
+NAMES_SETTLE_S = 0.5
+"""After a first sight of a crane node, how much longer to watch for the names [s]."""
+
+CRANE_NODES = ("crane_sim", "crane_controller", "crane_logger", "crane_driver")
+"""Node names of the suite: one of them on the domain means another run is there."""
+
+
+def graph_ready(node) -> bool:
+    """Whether ``node`` sees the controller's controller_state publisher and
+    force_command publisher, and the logger's controller_state subscription and both
+    joint_states subscriptions (controller and logger) on the ROS graph."""
+    return (
+        node.count_publishers("/" + CONTROLLER_STATE) >= 1
+        and node.count_subscribers("/" + CONTROLLER_STATE) >= 1
+        and node.count_subscribers("/" + JOINT_STATES) >= 2
+        and node.count_publishers("/" + FORCE_COMMAND) >= 1
+    )
+
+
+def crane_nodes_seen(node) -> list[str]:
+    """What of a crane run ``node`` sees on the graph: the suite's nodes by name, and any
+    other node with a publisher or subscription on joint_states, force_command or
+    controller_state (in any namespace)."""
+    own = node.get_fully_qualified_name()
+
+    def fq(ns: str, name: str) -> str:
+        return ns.rstrip("/") + "/" + name
+
+    found = [
+        fq(ns, name)
+        for name, ns in node.get_node_names_and_namespaces()
+        if name in CRANE_NODES and fq(ns, name) != own
+    ]
+    topics = (JOINT_STATES, FORCE_COMMAND, CONTROLLER_STATE)
+    for topic, _ in node.get_topic_names_and_types():
+        if topic.rsplit("/", 1)[-1] not in topics:
+            continue
+        for kind, infos in (
+            ("publisher", node.get_publishers_info_by_topic(topic)),
+            ("subscriber", node.get_subscriptions_info_by_topic(topic)),
+        ):
+            for info in infos:
+                who = fq(info.node_namespace, info.node_name)
+                if who != own and who not in found:
+                    found.append(f"{who} ({kind} of {topic})")
+    return found
+
+
+class Graph:
+    """This process's view of the ROS graph: one node in a context of its own, with
+    rclpy's signal handlers left out (Ctrl-C stays a KeyboardInterrupt here)."""
+
+    def __init__(self, node_name: str = "experiment_runner") -> None:
+        import rclpy
+        import rclpy.context
+        import rclpy.executors
+        from rclpy.signals import SignalHandlerOptions
+
+        self._ctx = rclpy.context.Context()
+        rclpy.init(context=self._ctx, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node(node_name, context=self._ctx, start_parameter_services=False)
+        self._ex = rclpy.executors.SingleThreadedExecutor(context=self._ctx)
+        self._ex.add_node(self.node)
+
+    def spin(self, seconds: float) -> None:
+        self._ex.spin_once(timeout_sec=seconds)
+
+    def crane_nodes(self, window: float) -> list[str]:
+        """:func:`crane_nodes_seen` after watching the graph for ``window`` seconds (less
+        when something is seen earlier)."""
+        deadline = time.monotonic() + window
+        while True:
+            found = crane_nodes_seen(self.node)
+            if found:
+                # an endpoint can be seen before its node's name: a moment for the names
+                time.sleep(NAMES_SETTLE_S)
+                return crane_nodes_seen(self.node) or found
+            if time.monotonic() >= deadline:
+                return found
+            time.sleep(0.05)  # the graph is updated by the middleware's own threads
+
+    def close(self) -> None:
+        self._ctx.try_shutdown()
+
+
+def wait_for_graph(graph: Graph, procs: list[Proc], timeout: float) -> str:
+    """Wait until the controller publishes controller_state and subscribes joint_states and
+    the logger subscribes both, as this process sees the graph; "" then, else the reason.
+
+    The plant starts only then, so that under load (discovery can take seconds) the first
+    samples and records are not sent before the logger's subscriptions are matched: a lost
+    first record would shift a lock-step log against the pure model.
+    """
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if graph_ready(graph.node):
+            # the graph is what this process sees; give the nodes' own matching a moment
+            time.sleep(0.5)
+            return ""
+        for p in procs:
+            if not p.alive():
+                return exit_reason(p, "during start-up")
+        graph.spin(0.05)
+    return f"the logger and the controller did not appear within {timeout:.0f} s"
