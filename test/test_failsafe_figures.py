@@ -7,12 +7,12 @@ import math
 
 import pytest
 
-from helpers import load_script
+from crane_control.tools import failsafe
 
 
 @pytest.fixture(scope="module")
 def fs():
-    return load_script("measure_driver_failsafe")
+    return failsafe
 
 
 def test_a_pause_counts_only_where_it_overlaps_the_window_beyond_the_probes_own_sleep(fs):
@@ -56,8 +56,8 @@ def test_a_kill_is_split_into_delivery_watchdog_and_board_time(fs):
 
 def test_an_unknown_fault_name_is_refused(fs):
     with pytest.raises(Exception, match="unknown fault"):
-        fs._fault_list("kill,bogus")
-    assert fs._fault_list("kill,nan") == "kill,nan"
+        fs.fault_list("kill,bogus")
+    assert fs.fault_list("kill,nan") == "kill,nan"
 
 
 def test_the_pauses_of_both_cpus_are_merged_into_one_timeline(fs):

@@ -42,6 +42,8 @@ PURE_MODULES = [
     "crane_control.tools.compare",
     "crane_control.tools.bench",
     "crane_control.tools.soak",
+    "crane_control.tools.failsafe",
+    "crane_control.tools.failsafe_rig",
 ]
 FORBIDDEN = ("rclpy", "sensor_msgs", "std_msgs", "rcl_interfaces", "diagnostic_msgs")
 
