@@ -5,6 +5,8 @@
 
 import ast
 
+from crane_control.scenarios import CASES, GAINS_FILE, TESTBED_FILE
+
 from helpers import INSTALL, ROOT
 
 SHARE = INSTALL / "crane_control" / "share" / "crane_control"
@@ -31,12 +33,24 @@ def test_it_starts_the_three_nodes_by_installed_executable():
         assert (INSTALL / pkg / "lib" / pkg / exe).is_file(), f"{pkg}/{exe} not installed"
 
 
-def test_every_params_file_it_names_is_installed():
-    names = {
+def test_its_cases_and_files_come_from_the_registry_of_cases():
+    imported = {
+        alias.name
+        for n in ast.walk(_tree())
+        if isinstance(n, ast.ImportFrom) and n.module == "crane_control.scenarios"
+        for alias in n.names
+    }
+    assert {"CASES", "TESTBED_FILE", "GAINS_FILE"} <= imported
+    literals = {
         n.value
         for n in ast.walk(_tree())
-        if isinstance(n, ast.Constant) and isinstance(n.value, str) and n.value.endswith(".yaml")
+        if isinstance(n, ast.Constant) and isinstance(n.value, str)
     }
-    assert {"testbed.yaml", "table1.yaml"} <= names
+    assert not [s for s in literals if s.endswith(".yaml")], "a file written out again"
+    assert literals & set(CASES) <= {"nominal"}, "a case written out again (but the default)"
+
+
+def test_every_params_file_of_the_cases_is_installed():
+    names = {TESTBED_FILE, GAINS_FILE} | {c.params_file for c in CASES.values() if c.params_file}
     for name in names:
         assert (SHARE / "params" / name).is_file(), f"params/{name} not installed"

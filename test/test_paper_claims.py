@@ -15,6 +15,7 @@ import pytest
 
 from crane_control.laws import LAWS, PAPER_LAWS, APDSMCLaw, ControlLaw, ECCLaw
 from crane_control.metrics import metrics_of_trajectory
+from crane_control.scenarios import CASES as SCENARIOS
 from crane_control.simulate import simulate
 from crane_sim.model import REST, CraneParams, PayloadPulse, PlantState, case3_disturbance
 
@@ -25,10 +26,8 @@ DURATION = 20.0  # [s]
 
 CASES = {
     # name: (simulated plant, payload disturbance) -- the laws keep NOMINAL
-    "nominal": (NOMINAL, None),
-    "heavy_payload": (CraneParams(payload_mass=2.05), None),  # Case 1
-    "short_cable": (CraneParams(cable_length=0.6), None),  # Case 2
-    "disturbance": (NOMINAL, case3_disturbance()),  # Case 3
+    name: (CraneParams(**case.plant_changes), case.disturbance)
+    for name, case in SCENARIOS.items()
 }
 
 STARTS = {

@@ -11,6 +11,7 @@ import yaml
 from crane_control.driver_core import DriverConfig
 from crane_control.laws import LAWS
 from crane_control.paramfiles import check_files
+from crane_control.scenarios import CASES, GAINS_FILE, TESTBED_FILE
 from crane_sim.model import PARAM_UNITS, CraneParams, case3_disturbance, validate_params
 from crane_sim.plant import validate_settings
 
@@ -67,13 +68,9 @@ def node_params(name: str, node: str) -> dict:
 
 
 def test_the_expected_files_exist():
-    assert set(FILES) >= {
-        "table1.yaml",
-        "testbed.yaml",
-        "case1_heavy_payload.yaml",
-        "case2_short_cable.yaml",
-        "case3_disturbance.yaml",
-    }
+    cases = {c.params_file for c in CASES.values() if c.params_file}
+    assert len(cases) == 3  # Cases 1-3 of Section IV
+    assert set(FILES) >= {GAINS_FILE, TESTBED_FILE, *cases}
 
 
 @pytest.mark.parametrize("name", FILES)

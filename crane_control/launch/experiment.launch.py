@@ -3,7 +3,8 @@
     ros2 launch crane_control experiment.launch.py law:=lqr case:=heavy_payload
 
 The same three executables, parameter files and parameters that ``scripts/experiment``
-starts as processes (that script is what runs where ``ros2 launch`` is not installed).
+starts as processes (that script is what runs where ``ros2 launch`` is not installed); the
+cases are those of :data:`crane_control.scenarios.CASES`.
 """
 
 from launch import LaunchDescription
@@ -12,12 +13,11 @@ from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, Pyth
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
-CASE_FILES = {
-    "nominal": "testbed.yaml",
-    "heavy_payload": "case1_heavy_payload.yaml",
-    "short_cable": "case2_short_cable.yaml",
-    "disturbance": "case3_disturbance.yaml",
-}
+from crane_control.laws import LAWS
+from crane_control.scenarios import CASES, GAINS_FILE, TESTBED_FILE
+
+CASE_FILES = {name: case.params_file or TESTBED_FILE for name, case in CASES.items()}
+"""The simulator's file laid over testbed.yaml per case (testbed.yaml again: no change)."""
 
 
 def generate_launch_description() -> LaunchDescription:
@@ -27,9 +27,14 @@ def generate_launch_description() -> LaunchDescription:
     case_file = PythonExpression([repr(CASE_FILES), "['", case, "']"])
     return LaunchDescription(
         [
-            DeclareLaunchArgument("law", default_value="apdsmc", description="control law"),
             DeclareLaunchArgument(
-                "case", default_value="nominal", description="|".join(CASE_FILES)
+                "law", default_value="apdsmc", description="control law", choices=list(LAWS)
+            ),
+            DeclareLaunchArgument(
+                "case",
+                default_value="nominal",
+                description="|".join(CASE_FILES),
+                choices=list(CASE_FILES),
             ),
             DeclareLaunchArgument(
                 "output_dir", default_value="runs/launch", description="logger run folder"
@@ -45,8 +50,8 @@ def generate_launch_description() -> LaunchDescription:
                 executable="controller",
                 name="crane_controller",
                 parameters=[
-                    PathJoinSubstitution([params, "testbed.yaml"]),
-                    PathJoinSubstitution([params, "table1.yaml"]),
+                    PathJoinSubstitution([params, TESTBED_FILE]),
+                    PathJoinSubstitution([params, GAINS_FILE]),
                     {"law": law},
                 ],
             ),
@@ -55,7 +60,7 @@ def generate_launch_description() -> LaunchDescription:
                 executable="sim",
                 name="crane_sim",
                 parameters=[
-                    PathJoinSubstitution([params, "testbed.yaml"]),
+                    PathJoinSubstitution([params, TESTBED_FILE]),
                     PathJoinSubstitution([params, case_file]),
                 ],
             ),
