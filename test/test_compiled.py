@@ -16,14 +16,15 @@ import pytest
 
 from crane_control.batch import plant_grid, simulate_batch
 from crane_control.laws import LAWS, APDSMCLaw
+from crane_control.scenarios import CASES, load_case, table1_gains
 from crane_control.simulate import simulate
 from crane_sim.model import CraneParams, PayloadPulse, PlantState
 
-from helpers import load_script
+from helpers import ROOT
 
-COMPARE = load_script("compare")
-PARAM_CASES = tuple(COMPARE.CASES)  # every case of params/ (testbed.yaml + the case files)
-TABLE1 = COMPARE.table1_gains()
+PARAMS = ROOT / "params"
+PARAM_CASES = tuple(CASES)  # every case of params/ (testbed.yaml + the case files)
+TABLE1 = table1_gains(PARAMS)
 TOL = 1e-12
 
 APDSMC_GAINS = {
@@ -65,7 +66,7 @@ def assert_equal_runs(comp, plain, law_c, law_p):
 @pytest.mark.parametrize("case", PARAM_CASES)
 @pytest.mark.parametrize("name", LAWS)
 def test_compiled_equals_plain_for_every_law_on_every_params_case(name, case):
-    plant, disturbance, nominal, target = COMPARE.load_case(case)
+    plant, disturbance, nominal, target = load_case(case, PARAMS)
     run = run_both(
         name, TABLE1.get(name), nominal, plant=plant, duration=20.0, target=target,
         payload_force=disturbance,
@@ -76,7 +77,7 @@ def test_compiled_equals_plain_for_every_law_on_every_params_case(name, case):
 @pytest.mark.parametrize("case", PARAM_CASES)
 @pytest.mark.parametrize("gains", APDSMC_GAINS)
 def test_compiled_equals_plain_for_apdsmc_sign_projection_and_fast_adaptation(gains, case):
-    plant, disturbance, nominal, target = COMPARE.load_case(case)
+    plant, disturbance, nominal, target = load_case(case, PARAMS)
     run = run_both(
         "apdsmc", APDSMC_GAINS[gains], nominal, plant=plant, duration=20.0, target=target,
         payload_force=disturbance,
@@ -92,7 +93,7 @@ def test_the_cases_exercise_what_the_compiled_path_must_reproduce():
         assert np.max(np.abs(comp.record[APDSMCLaw.labels[4 + i]])) == lim
     comp, *_ = run_both("apdsmc", APDSMC_GAINS["sign"], duration=20.0)
     assert set(np.unique(np.sign(comp.record["s_mps"]))) >= {-1.0, 1.0}
-    _, disturbance, *_ = COMPARE.load_case("disturbance")
+    _, disturbance, *_ = load_case("disturbance", PARAMS)
     assert disturbance is not None and disturbance(8.5) != 0.0
 
 
