@@ -50,8 +50,6 @@ CASES: dict[str, tuple[str | None, str]] = {
 }
 """Case name -> (parameter file overlaid on testbed.yaml, or None; title)."""
 
-LAW_ORDER = ("apdsmc", "lqr", "ecc", "smc", "pd")
-
 MAX_DT_S = 0.01
 """Largest accepted sample period [s]. The laws are continuous-time designs that the
 testbed runs at 1 kHz with the force held between samples; up to 10 ms the metrics stay
@@ -336,13 +334,14 @@ def main(argv: list[str] | None = None) -> int:
         "designs run at 1 kHz on the testbed, and a coarser sampled loop is another system; "
         "--ros needs 0.001, the simulator node's period)",
     )
-    ap.add_argument("--laws", default=",".join(LAW_ORDER), help="comma-separated laws")
+    ap.add_argument(
+        "--laws", default=",".join(LAWS), help="comma-separated laws (every law of the registry)"
+    )
     ap.add_argument("--cases", default=",".join(CASES), help="comma-separated cases")
     ap.add_argument("--no-plots", action="store_true", help="skip the figures")
     ap.add_argument("--ros", action="store_true", help="through the ROS nodes in lock-step (slow)")
     args = ap.parse_args(argv)
-    law_order = [n for n in LAW_ORDER if n in LAWS] + [n for n in LAWS if n not in LAW_ORDER]
-    laws, why = parse_selection(args.laws, law_order, "laws")
+    laws, why = parse_selection(args.laws, list(LAWS), "laws")
     if why:
         ap.error(why)
     cases, why = parse_selection(args.cases, list(CASES), "cases")

@@ -22,6 +22,7 @@ import sys
 import time
 from pathlib import Path
 
+from crane_control.laws import LAWS
 from crane_msgs_py.domain import hold_domain_or_exit
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -33,7 +34,6 @@ CASES = {
     "short_cable": "case2_short_cable.yaml",
     "disturbance": "case3_disturbance.yaml",
 }
-LAWS = ("apdsmc", "lqr", "ecc", "smc", "pd")
 RATE_HZ = 1000.0
 INTERRUPTED = 130
 """Exit status of a run stopped by Ctrl-C / SIGINT (128 + SIGINT, as a shell reports it)."""
@@ -63,7 +63,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         epilog=EXIT_STATUS,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--law", choices=LAWS, default="apdsmc", help="control law (apdsmc)")
+    p.add_argument("--law", choices=tuple(LAWS), default="apdsmc", help="control law (apdsmc)")
     p.add_argument("--case", choices=tuple(CASES), default="nominal", help="paper case")
     p.add_argument("--duration", type=float, default=20.0, help="run length [s] (20)")
     p.add_argument(

@@ -16,6 +16,7 @@ import pytest
 
 from crane_control.batch import plant_grid, simulate_batch
 from crane_control.laws import LAWS, APDSMCLaw
+from crane_control.loop import record_labels
 from crane_control.simulate import simulate
 from crane_sim.model import CraneParams, PayloadPulse, PlantState
 
@@ -51,7 +52,7 @@ def close(a, b) -> bool:
 def assert_equal_runs(comp, plain, law_c, law_p):
     for name in ARRAYS:
         assert close(getattr(comp, name), getattr(plain, name)), name
-    assert list(comp.record) == list(plain.record) == list(law_p.labels)
+    assert list(comp.record) == list(plain.record) == list(record_labels(law_p))
     for name in plain.record:
         assert close(comp.record[name], plain.record[name]), name
     assert comp.counters == plain.counters

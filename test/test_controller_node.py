@@ -28,9 +28,9 @@ from std_msgs.msg import Float64, Float64MultiArray
 from std_srvs.srv import Trigger
 
 from crane_control.controller_node import NODE_NAME, ControllerNode, RecordPacker
-from crane_control.laws import LAWS
+from crane_control.laws import LAW_IDS, LAWS
 from crane_control.laws.base import ControlLaw, GainSpec
-from crane_control.loop import ControlLoop
+from crane_control.loop import ControlLoop, record_labels
 from crane_control.simulate import lockstep_stamp_ns, simulate
 from crane_msgs_py.convert import (
     CONTROLLER_STATE_HEADER,
@@ -46,7 +46,6 @@ from crane_msgs_py.topics import (
     FORCE_COMMAND,
     JOINT_NAMES,
     JOINT_STATES,
-    LAW_IDS,
 )
 from crane_sim.model import REST, CraneParams, PlantState, rk4_step
 
@@ -318,19 +317,19 @@ def test_lockstep_through_the_node_is_the_pure_model_run_with_one_record_per_for
     assert s.x > 0.3  # it really moved towards p_d = 0.6 m
     assert len(h.records) == n
     labels = controller_state_labels(h.records[0])
-    assert labels == CONTROLLER_STATE_HEADER + LAWS["apdsmc"].labels
+    assert labels == CONTROLLER_STATE_HEADER + record_labels(LAWS["apdsmc"])
     last = controller_state_to_dict(h.records[-1])
     assert [controller_state_to_dict(r)["seq"] for r in h.records] == list(range(n))
     assert last["stamp_s"] == pytest.approx(lockstep_stamp_ns(n - 1, DT) * 1e-9, abs=1e-9)
     assert last["law_id"] == LAW_IDS["apdsmc"] and last["target_m"] == 0.6
     assert last["force_n"] == forces[-1] and last["saturated"] == 0.0
-    for lab in LAWS["apdsmc"].labels:
+    for lab in record_labels(LAWS["apdsmc"]):
         assert last[lab] == pytest.approx(ref.record[lab][-1], abs=1e-12)
 
 
 @pytest.mark.parametrize("law", sorted(TEST_LAWS))
 def test_a_packed_record_is_the_labelled_message_rclpy_reads(law):
-    labels = CONTROLLER_STATE_HEADER + TEST_LAWS[law].labels
+    labels = CONTROLLER_STATE_HEADER + record_labels(TEST_LAWS[law])
     packer = RecordPacker(labels)
     assert packer.serialised  # the fast path is in use on this middleware
     values = [0.1 * i - 3.0 for i in range(len(labels))]
@@ -583,7 +582,8 @@ def test_a_law_switch_mid_swing_starts_from_the_current_state_within_max_force(m
     assert max(abs(f) for f in forces + more) <= 40.0
     ids = [controller_state_to_dict(r)["law_id"] for r in h.records]
     assert set(ids[:k_sw]) == {LAW_IDS["apdsmc"]} and set(ids[k_sw:]) == {LAW_IDS[to]}
-    assert controller_state_labels(h.records[-1]) == CONTROLLER_STATE_HEADER + LAWS[to].labels
+    labels = controller_state_labels(h.records[-1])
+    assert labels == CONTROLLER_STATE_HEADER + record_labels(LAWS[to])
 
 
 @needs_apdsmc

@@ -37,7 +37,7 @@ from crane_control.csvlog import (
     params_yaml,
     validate_settings,
 )
-from crane_msgs_py.topics import LAW_IDS, LAW_NAMES
+from crane_control.laws import LAW_IDS, LAW_NAMES
 
 # The contract's header (crane_msgs_py.convert.CONTROLLER_STATE_HEADER; that module imports
 # message packages, so the pure tests spell it out and the node tests check they agree).
@@ -548,7 +548,7 @@ import resource, signal, sys, json
 sys.path[:0] = {sys.path!r}
 from test_csvlog import APDSMC, HEADER, record
 from crane_control.csvlog import RunLog
-from crane_msgs_py.topics import LAW_NAMES
+from crane_control.laws import LAW_NAMES
 signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
 resource.setrlimit(resource.RLIMIT_FSIZE, (20000, 20000))
 log = RunLog({str(tmp_path / "run")!r}, HEADER, LAW_NAMES)

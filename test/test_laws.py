@@ -12,6 +12,7 @@ import pytest
 
 from crane_control.laws import LAWS, APDSMCLaw, ECCLaw, LQRLaw, PDLaw, SMCLaw
 from crane_control.laws.lqr import care_gains, linearised_model, lqr_gains
+from crane_control.loop import ControlLoop
 from crane_control.simulate import simulate
 from crane_sim.model import REST, CraneParams, PlantState, accelerations, friction, rk4_step
 
@@ -289,27 +290,52 @@ def test_set_target_keeps_the_integrators_and_steps_the_force_by_k_p_times_the_c
 # --- bumpless transfer ----------------------------------------------------------------------
 
 
+MS = 1_000_000  # [ns]
+T0 = 1_000 * MS  # [ns] a first stamp
+
+
+def _switched_loop(name, **gains):
+    """A loop that sent a softer LQR's force at MOVING, then switched to ``name``; that
+    last force."""
+    loop = ControlLoop(LQRLaw({"k1": 20.0}), target=0.6)
+    last = loop.step(MOVING, T0).force
+    loop.switch_law(LAWS[name](gains or None))
+    return loop, last
+
+
 @pytest.mark.parametrize("name", ALL)
-def test_switch_in_makes_the_first_force_the_last_force_then_the_bias_fades(name):
-    law = LAWS[name]()
-    law.switch_in(MOVING, 0.6, 12.5)
-    assert law.update(MOVING, 0.0) == pytest.approx(12.5, abs=1e-9)
-    bias0 = law.transfer_bias
+def test_a_switch_makes_the_first_force_the_last_force_then_the_bias_fades(name):
+    loop, last = _switched_loop(name)
+    plain = started(LAWS[name], MOVING)  # the new law as a new move, without the loop
+    bias0 = loop.transfer_bias
+    assert bias0 == pytest.approx(last - plain.update(MOVING, 0.0), abs=1e-12)
+    assert bias0 != 0.0
+    tau = loop.law.gains["transfer_tau"]
+    for k in range(1, 101):
+        r = loop.step(MOVING, T0 + k * MS)
+        expected = plain.update(MOVING, 1e-3) + bias0 * math.exp(-k * 1e-3 / tau)
+        assert r.force_raw == pytest.approx(expected, rel=1e-9, abs=1e-12)
+    assert loop.transfer_bias == pytest.approx(bias0 * math.exp(-0.1 / tau), rel=1e-9)
+    assert loop.labels == (*LAWS[name].labels, "f_transfer_n")
+    assert loop.record() == (*loop.law.record(), loop.transfer_bias)
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_a_switch_with_transfer_tau_zero_is_a_plain_start(name):
+    loop, _ = _switched_loop(name, transfer_tau=0.0)
     plain = started(LAWS[name], MOVING)
     plain.update(MOVING, 0.0)
-    assert bias0 == pytest.approx(12.5 - plain.update(MOVING, 0.0), abs=1e-9)
-    dt, tau = 1e-3, law.gains["transfer_tau"]
-    for _ in range(100):
-        law.update(MOVING, dt)
-    assert law.transfer_bias == pytest.approx(bias0 * math.exp(-100 * dt / tau), rel=1e-9)
+    assert loop.transfer_bias == 0.0
+    assert loop.step(MOVING, T0 + MS).force_raw == plain.update(MOVING, 1e-3)
 
 
-@pytest.mark.parametrize("name", ALL)
-def test_switch_in_with_transfer_tau_zero_is_a_plain_reset(name):
-    law = LAWS[name]({"transfer_tau": 0.0})
-    law.switch_in(MOVING, 0.6, 12.5)
-    plain = started(LAWS[name], MOVING)
-    assert law.update(MOVING, 0.0) == plain.update(MOVING, 0.0)
+def test_a_new_move_clears_the_transfer_bias():
+    loop, _ = _switched_loop("pd")
+    assert loop.transfer_bias != 0.0
+    loop.restart()
+    r = loop.step(MOVING, T0 + MS)
+    assert loop.transfer_bias == 0.0 and loop.record()[-1] == 0.0
+    assert r.force_raw == started(PDLaw, MOVING).update(MOVING, 0.0)
 
 
 def _switch_run(to, transfer_tau, at=1500):

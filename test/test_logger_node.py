@@ -22,6 +22,7 @@ import pytest
 import yaml
 
 from crane_control.csvlog import Float64MultiArrayDecoder, joint_state_stamp
+from crane_control.laws import LAW_IDS
 from crane_msgs_py.convert import (
     CONTROLLER_STATE_HEADER,
     ControllerStateWriter,
@@ -29,7 +30,7 @@ from crane_msgs_py.convert import (
     stamp_to_seconds,
 )
 from crane_msgs_py.qos import DIAGNOSTICS_QOS, LOGGING_QOS, RECORD_QOS
-from crane_msgs_py.topics import CONTROLLER_STATE, DIAGNOSTICS, JOINT_STATES, LAW_IDS
+from crane_msgs_py.topics import CONTROLLER_STATE, DIAGNOSTICS, JOINT_STATES
 
 from helpers import NodeProcess, executable
 

@@ -45,10 +45,6 @@ class ClockLaw(ControlLaw):
         self.calls.append(("set_target", (state, target)))
         self.target = target
 
-    def switch_in(self, state, target, last_force):
-        self.calls.append(("switch_in", (state, target, last_force)))
-        self.reset(state, target)
-
     def update(self, state, dt):
         self.dts.append(dt)
         self.elapsed += dt
@@ -291,11 +287,12 @@ def test_switch_law_hands_over_at_the_last_state_target_and_force():
     loop.step(S, T0)
     new = ClockLaw({"rate": 1e6})
     loop.switch_law(new)
-    assert new.calls == [("switch_in", (S, 0.3, 12.5))]
+    assert new.resets == [(S, 0.3)]  # a new move at the last state, towards the target
+    assert loop.transfer_bias == 12.5  # last force - the new law's force there (0 N)
     r = loop.step(S, T0 + 10 * MS)
     assert loop.law is new
     assert r.force == 100.0 and r.saturated  # the new law is clamped like any other
-    assert new.dts == [0.01]  # it continues the time base: no restart at a switch
+    assert new.dts == [0.0, 0.01]  # the probe at dt = 0, then the time base goes on
 
 
 def test_a_switch_before_any_sample_just_starts_the_new_law():
@@ -308,8 +305,13 @@ def test_a_switch_before_any_sample_just_starts_the_new_law():
 
 def test_a_law_that_fails_to_take_over_is_started_afresh_instead():
     class Fails(ClockLaw):
-        def switch_in(self, state, target, last_force):
-            raise ValueError("cannot take over")
+        failed = False
+
+        def reset(self, state, target):
+            if not self.failed:
+                self.failed = True
+                raise ValueError("cannot take over")
+            super().reset(state, target)
 
     loop = ControlLoop(ClockLaw())
     feed(loop, [1000, 1001])

@@ -11,8 +11,8 @@ import pytest
 from test_csvlog import APDSMC, HEADER, LQR, record
 
 from crane_control.csvlog import RunLog
+from crane_control.laws import LAW_NAMES
 from crane_control.report import load_run_log, log_parts, plot_run, run_metrics
-from crane_msgs_py.topics import LAW_NAMES
 
 
 def write_run(folder, segments):

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from crane_control.laws.base import ControlLaw
-from crane_control.loop import DEFAULT_MAX_FORCE
+from crane_control.loop import DEFAULT_MAX_FORCE, TRANSFER_LABEL
 from crane_control.simulate import LOCKSTEP_T0, lockstep_stamp_ns
 from crane_sim.model import REST, CraneParams, PlantState, plant_constants
 
@@ -81,7 +81,7 @@ def simulate_batch(
     c, pcs_a = law.run_constants, np.array(pcs)
     batch(c, loop.target, state, n, dt, dt_law, loop.max_force, pcs_a, final, rec)
     record = {lab: rec[:, i].copy() for i, lab in enumerate(fields)}
-    record["f_transfer_n"] = np.zeros(len(pcs))  # no law switch: no transfer bias
+    record[TRANSFER_LABEL] = np.zeros(len(pcs))  # no law switch: no transfer bias
     return BatchResult(*(final[:, i].copy() for i in range(6)), record=record)
 
 

@@ -39,9 +39,9 @@ from crane_control.controller_params import (
     validate_config,
     validate_set,
 )
-from crane_control.laws import LAWS
+from crane_control.laws import LAW_IDS, LAWS
 from crane_control.laws.base import ControlLaw, GainSpec
-from crane_control.loop import ControlLoop
+from crane_control.loop import ControlLoop, record_labels
 from crane_msgs_py.convert import (
     CONTROLLER_STATE_HEADER,
     ControllerStateWriter,
@@ -61,7 +61,6 @@ from crane_msgs_py.topics import (
     DIAGNOSTICS,
     FORCE_COMMAND,
     JOINT_STATES,
-    LAW_IDS,
 )
 from crane_sim.model import PARAM_RANGES, PARAM_UNITS, CraneParams, PlantState
 
@@ -92,7 +91,7 @@ def make_law(cls: type[ControlLaw], values: Mapping[str, object]) -> ControlLaw:
     Raises ValueError (or whatever the law raises) when it cannot run with them.
     """
     law = build_law(cls, values)
-    reason = check_labels(CONTROLLER_STATE_HEADER + tuple(law.labels))
+    reason = check_labels(CONTROLLER_STATE_HEADER + record_labels(law))
     if reason:
         raise ValueError(f"law '{cls.name}' record labels: {reason}")
     return law
@@ -385,7 +384,7 @@ class ControllerNode(Node):
             self._log.info(f"new target {new_target:g} m: new move from the current state")
 
     def _law_changed(self) -> None:
-        self._labels = CONTROLLER_STATE_HEADER + tuple(self._law.labels)
+        self._labels = CONTROLLER_STATE_HEADER + self.loop.labels
         self._packer = RecordPacker(self._labels)
         self._law_id = float(LAW_IDS.get(self._law.name, -1))
 
@@ -434,7 +433,7 @@ class ControllerNode(Node):
                         r.force_raw,
                         r.force,
                         1.0 if r.saturated else 0.0,
-                        *self._law.record(),
+                        *loop.record(),
                     ),
                 )
             )

@@ -39,6 +39,7 @@ from crane_control.csvlog import (
     params_yaml,
     validate_settings,
 )
+from crane_control.laws import LAW_NAMES
 from crane_msgs_py.convert import CONTROLLER_STATE_HEADER, stamp_to_seconds
 from crane_msgs_py.params import LiveParameters, float_descriptor, string_descriptor
 from crane_msgs_py.qos import DIAGNOSTICS_QOS, LOGGING_QOS, RECORD_QOS
@@ -47,7 +48,6 @@ from crane_msgs_py.topics import (
     CONTROLLER_STATE,
     DIAGNOSTICS,
     JOINT_STATES,
-    LAW_NAMES,
     PARAMETER_EVENTS,
 )
 

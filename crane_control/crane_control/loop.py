@@ -23,7 +23,28 @@ What it guarantees, per sample:
   episode flagged) and the law restarts from the next sample, since its internal state
   can no longer be trusted;
 * every force is clamped to +-``max_force`` (counted, with the episode flagged so the
-  node reports it once, not once per sample).
+  node reports it once, not once per sample);
+* a law switch is bumpless (:meth:`ControlLoop.switch_law`): the new law starts as at the
+  start of a move, and the loop adds a *transfer bias* that makes its first force the last
+  force sent and then fades (see below). The record the node publishes is the law's own
+  record followed by this bias, ``f_transfer_n`` (:meth:`ControlLoop.record`).
+
+Bumpless transfer
+-----------------
+The laws of the paper cannot absorb a force difference in their integrators without
+moving their equilibrium: APD-SMC and the enhanced coupling controller act on
+``x - gamma*int(theta)``, and since the linearised swing equation (30) integrates to
+``l*theta_dot + x_dot + g*int(theta) = const`` (friction does not enter it), every offset
+given to ``int(theta)`` at the switch reappears as a final position offset of
+``gamma * offset`` = (force difference) / k_p. So the new law starts exactly as ``reset``
+starts it (its integrators anchored so it still converges to p_d) and the loop adds
+
+.. math::  F = F_{law} + b\\,e^{-(t - t_s)/\\tau_{tr}}, \\qquad b = F_{last} - F_{law}(t_s)
+
+with ``tau_tr`` the new law's gain ``transfer_tau`` [s] (every law has it,
+:data:`~crane_control.laws.base.TRANSFER_TAU`; 0 disables the bias, and the force then
+jumps to the new law's value). The bias is ours, not the paper's (the paper never switches
+laws); a new move (first sample, restart, clock reset, a law error) clears it.
 """
 
 from __future__ import annotations
@@ -31,7 +52,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from crane_control.laws.base import ControlLaw
+from crane_control.laws.base import TRANSFER_TAU, ControlLaw
 from crane_sim.model import PlantState
 
 DEFAULT_MAX_FORCE = 100.0
@@ -42,6 +63,11 @@ DEFAULT_MAX_GAP = 0.02
 
 DEFAULT_RESYNC_AFTER = 20
 """Consecutive old stamps after which the loop accepts a new time base."""
+
+TRANSFER_LABEL = "f_transfer_n"
+"""The record field the loop appends to every law's record: the transfer bias [N]."""
+
+_BIAS_NEGLIGIBLE = 1e-9  # [N] a bias below this is dropped (saves the exp per step)
 
 LOOP_SETTINGS = {
     # name: (unit, upper bound) -- each must be finite, > 0 and <= the bound
@@ -69,6 +95,11 @@ def command_force(raw: float, max_force: float) -> float:
     if raw - raw != 0.0:  # nan or +-inf (cheaper than math.isfinite on the hot path)
         return 0.0
     return max_force if raw > max_force else (-max_force if raw < -max_force else raw)
+
+
+def record_labels(law: ControlLaw) -> tuple[str, ...]:
+    """The labels of the record published while ``law`` runs: its own, then the bias."""
+    return (*law.labels, TRANSFER_LABEL)
 
 
 @dataclass(slots=True)
@@ -142,6 +173,8 @@ class ControlLoop:
     counters : LoopCounters
     last_error : str
         The last exception the law raised, as text ("" if none).
+    labels : tuple of str
+        The names of :meth:`record` (:func:`record_labels` of the active law).
     """
 
     def __init__(
@@ -162,6 +195,7 @@ class ControlLoop:
         if isinstance(resync_after, bool) or not isinstance(resync_after, int) or resync_after < 1:
             raise ValueError(f"resync_after must be an integer >= 1, got {resync_after!r}")
         self.law = law
+        self.labels = record_labels(law)
         self.target = float(target)  # p_d [m]
         self.max_force = float(max_force)  # [N]
         self.max_gap = float(max_gap)  # [s]
@@ -177,6 +211,8 @@ class ControlLoop:
         self._backward = 0  # consecutive old stamps
         self._saturating = False
         self._nonfinite = False
+        self._bias = 0.0  # [N] transfer bias still applied
+        self._bias_rec = (0.0,)  # the same, as the record's last field
 
     def step(self, state: PlantState, stamp_ns: int) -> StepResult | None:
         """One validated sample in (its stamp in integer nanoseconds), one command out, or
@@ -221,6 +257,8 @@ class ControlLoop:
             if restart:
                 self._start(state)
             raw = float(law.update(state, dt))
+        if self._bias:
+            raw += self._transfer(dt)
 
         r = self._result
         r.dt = dt
@@ -259,7 +297,49 @@ class ControlLoop:
     def _start(self, state: PlantState) -> None:
         self.counters.restarts += 1
         self._restart = False
+        self._set_bias(0.0)
         self.law.reset(state, self.target)
+
+    def record(self) -> tuple[float, ...]:
+        """The record of the last step, named by :attr:`labels`: the law's record, then
+        the transfer bias [N] added to its force."""
+        return self.law.record() + self._bias_rec
+
+    # --- bumpless transfer (module docstring) ------------------------------------------
+
+    @property
+    def transfer_bias(self) -> float:
+        """The transfer bias [N] added at the last step (0 when none is active)."""
+        return self._bias
+
+    def _transfer(self, dt: float) -> float:
+        """The bias [N] for this step: decayed by exp(-dt/tau) with the active law's
+        ``transfer_tau``, dropped when that is 0 or the bias is negligible."""
+        b = self._bias
+        tau = self.law.gains.get(TRANSFER_TAU.name, 0.0)
+        if not tau > 0.0:
+            b = 0.0
+        elif dt > 0.0:
+            b *= math.exp(-dt / tau)
+            if abs(b) < _BIAS_NEGLIGIBLE:
+                b = 0.0
+        if b != self._bias:
+            self._set_bias(b)
+        return b
+
+    def _set_bias(self, b: float) -> None:
+        self._bias = b
+        self._bias_rec = (b,)
+
+    def _switch_in(self, law: ControlLaw, state: PlantState, last_force: float) -> None:
+        """Start ``law`` at ``state`` as a new move, with the bias ``last_force - F``."""
+        self._set_bias(0.0)
+        law.reset(state, self.target)
+        tau = law.gains.get(TRANSFER_TAU.name, 0.0)
+        if tau > 0.0 and math.isfinite(last_force):
+            f0 = float(law.update(state, 0.0))  # dt = 0: no integrator or estimate moves
+            if math.isfinite(f0):
+                self._set_bias(last_force - f0)
 
     # --- run-time changes (all take effect on the next step) ---------------------------
 
@@ -283,12 +363,14 @@ class ControlLoop:
             self._guarded(self.law.set_target, self.last_state, self.target)
 
     def switch_law(self, law: ControlLaw) -> None:
-        """Hand over to ``law`` at the last state; the new law's ``switch_in`` decides how
-        bumpless the transfer is. Before the first sample the new law simply starts with
-        it. Saturation applies to the new law's output as to any other."""
+        """Hand over to ``law`` at the last state: it starts there as a new move, plus the
+        fading transfer bias that makes its first force the last force sent (module
+        docstring). Before the first sample the new law simply starts with it. Saturation
+        applies to the new law's output as to any other."""
         self.law = law
+        self.labels = record_labels(law)
         if self.running:
-            self._guarded(law.switch_in, self.last_state, self.target, self.last_force)
+            self._guarded(self._switch_in, law, self.last_state, self.last_force)
 
     def restart(self) -> None:
         """Clear integrators and estimates: the next sample starts a new move (dt = 0)."""

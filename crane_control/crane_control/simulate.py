@@ -16,7 +16,7 @@ import numpy as np
 
 from crane_control.laws.base import ControlLaw
 from crane_control.laws.common import CachedLaw
-from crane_control.loop import DEFAULT_MAX_FORCE, ControlLoop, LoopCounters
+from crane_control.loop import DEFAULT_MAX_FORCE, TRANSFER_LABEL, ControlLoop, LoopCounters
 from crane_sim.model import REST, CraneParams, PlantState, plant_constants, rk4
 
 LOCKSTEP_T0 = 1.0
@@ -39,7 +39,7 @@ class Trajectory:
     theta: np.ndarray  # [rad]
     theta_dot: np.ndarray  # [rad/s]
     force: np.ndarray  # [N] command computed from sample k (applied from k to k+1)
-    record: dict[str, np.ndarray]  # the law's internal record after each update
+    record: dict[str, np.ndarray]  # the loop's record after each update (law + bias)
     target: float  # [m] p_d at the end of the run
     law: str  # name of the law at the end of the run
     counters: LoopCounters = field(default_factory=LoopCounters)  # the loop's counts
@@ -103,7 +103,7 @@ def simulate(
     dt_ns = lockstep_stamp_ns(1, dt, t0) - stamp0_ns
     if compiled and before_step is None and _compilable(law, loop, dt_ns):
         return _run_compiled(law, loop, plant, n, dt, dt_ns, start, payload_force)
-    labels = law.labels
+    labels = loop.labels
     nan_rec = (math.nan,) * len(labels)
     # Lists of tuples, converted once at the end: a numpy row assignment per step costs
     # more than the law.
@@ -122,8 +122,7 @@ def simulate(
         else:
             f, f_raw = r.force, r.force_raw
         add_row((s.x, s.x_dot, s.theta, s.theta_dot, f, f_raw))
-        cur = loop.law
-        add_rec(cur.record() if cur.labels == labels else nan_rec)
+        add_rec(loop.record() if loop.labels == labels else nan_rec)
         if k < n:
             f_d = payload_force(k * dt) if payload_force is not None else 0.0
             s = PlantState(*rk4(s, f, f_d, dt, pc))
@@ -166,7 +165,7 @@ def _run_compiled(law, loop, plant, n, dt, dt_ns, start, payload_force) -> Traje
     law.restore(target, z, r)
     loop.counters = _counters(traj[:, 4], traj[:, 5])
     record = {lab: rec[:, i] for i, lab in enumerate(law.Record._fields)}
-    record["f_transfer_n"] = np.zeros(n + 1)  # no law switch: no transfer bias
+    record[TRANSFER_LABEL] = np.zeros(n + 1)  # no law switch: no transfer bias
     return _trajectory(loop, dt, traj, traj[:, 5], traj[:, 4], record)
 
 

@@ -14,8 +14,6 @@ from crane_msgs_py.topics import (
     JOINT_STATES,
     JOINT_SWING,
     JOINT_TROLLEY,
-    LAW_IDS,
-    LAW_NAMES,
     PARAMETER_EVENTS,
 )
 
@@ -28,8 +26,6 @@ __all__ = [
     "JOINT_STATES",
     "JOINT_SWING",
     "JOINT_TROLLEY",
-    "LAW_IDS",
-    "LAW_NAMES",
     "PARAMETER_EVENTS",
     "CraneState",
     "JointIndex",

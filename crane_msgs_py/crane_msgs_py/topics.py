@@ -31,11 +31,6 @@ JOINT_SWING = "payload_swing"
 JOINT_NAMES = (JOINT_TROLLEY, JOINT_SWING)
 """Joint order the plants publish; receivers match by name, not by position."""
 
-LAW_IDS = {"apdsmc": 0, "lqr": 1, "ecc": 2, "smc": 3, "pd": 4}
-"""Numeric code of each control law in the ``law_id`` entry of ``controller_state``."""
-
-LAW_NAMES = {v: k for k, v in LAW_IDS.items()}
-
 LOCKSTEP_T0_NS = 1_000_000_000
 """Stamp of the first lock-step sample [ns] (sim time 1 s, then +dt per step).
 

@@ -6,7 +6,7 @@ import math
 from typing import NamedTuple
 
 from crane_control.laws.base import GainSpec
-from crane_control.laws.common import TRANSFER_TAU, CachedLaw, check_option
+from crane_control.laws.common import CachedLaw, check_option
 
 
 class APDSMCRecord(NamedTuple):
@@ -91,7 +91,16 @@ def step(state, dt, target, c, z):
     else:
         sw = math.tanh(s)  # eq. (19)
     f = -kd * s - kp * int_s - ks * sw - (om1 * p1 + om2 * p2 + om3 * p3)  # (19), decision 1
-    return f, (I, th_prev, p1, p2, p3), (s, int_s, I, e_xi, p1, p2, p3)
+    rec = APDSMCRecord(
+        s_mps=s,
+        int_s_m=int_s,
+        int_theta_rads=I,
+        e_xi_m=e_xi,
+        P_hat_1_kg=p1,
+        P_hat_2_n=p2,
+        P_hat_3_ns2pm2=p3,
+    )
+    return f, (I, th_prev, p1, p2, p3), rec
 
 
 class APDSMCLaw(CachedLaw):
@@ -155,8 +164,8 @@ class APDSMCLaw(CachedLaw):
     9. **set_target** keeps P_hat (the plant has not changed) and int(theta) (it is
        already consistent with (31)); only p_d changes, so int(s) shifts by the change of
        target and the force steps by ``k_p * (new - old)`` -- the start of a new move.
-    10. **Law switch**: ``switch_in`` = ``reset`` (P_hat = 0, int(theta) anchored as in 3)
-        plus the fading transfer bias of :mod:`crane_control.laws.common`. An offset of
+    10. **Law switch**: the loop resets the law (P_hat = 0, int(theta) anchored as in 3)
+        plus the fading transfer bias of :mod:`crane_control.loop`. An offset of
         int(theta) could make the first force equal the last one too, but would move the
         final position by ``gamma * offset``; see that module.
 
@@ -201,7 +210,6 @@ class APDSMCLaw(CachedLaw):
             0.0,
             1.0,
         ),
-        TRANSFER_TAU,
     )
     Record = APDSMCRecord
 

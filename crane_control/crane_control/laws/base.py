@@ -2,8 +2,11 @@
 
 A law is a plain object: ``reset`` it to a state and a target, then call ``update`` once
 per control step with the measured state and the step ``dt`` [s]; it returns the force
-[N] and keeps its internal record (``labels`` / ``record()``) for logging. No rclpy here:
-the controller node maps each :class:`GainSpec` to a ROS parameter ``<law>.<name>``.
+[N] and keeps its internal record (``labels`` / ``record()``, a tuple with named fields)
+for logging. What is the same for every law -- the first sample, finiteness, saturation,
+a bumpless law switch -- is done once, around it, by :mod:`crane_control.loop`. No rclpy
+here: the controller node maps each :class:`GainSpec` to a ROS parameter
+``<law>.<name>``.
 """
 
 from __future__ import annotations
@@ -70,6 +73,18 @@ class GainSpec:
         return ""
 
 
+TRANSFER_TAU = GainSpec(
+    "transfer_tau",
+    0.5,
+    "s",
+    "time constant of the bias that makes a law switch bumpless (0 = off; not in the paper)",
+    0.0,
+    60.0,
+)
+"""The gain every law carries for the loop's bumpless transfer (:mod:`crane_control.loop`):
+appended to ``GAINS`` of every law class that does not list it."""
+
+
 class ControlLaw(ABC):
     """Base class of the laws. Subclasses set ``name``, ``GAINS`` and ``labels``.
 
@@ -78,12 +93,19 @@ class ControlLaw(ABC):
     ``dt`` is the time since the previous update [s], from the samples' stamps: >= 0, and
     exactly 0 on the first update after ``reset`` and after a gap the loop will not
     integrate (see :mod:`crane_control.loop`). Integrate with it; never divide by it.
+    A law switch is the loop's: the new law is ``reset`` at the last state and the loop
+    adds the fading transfer bias (its time constant is the law's gain ``transfer_tau``).
     """
 
     name: ClassVar[str] = ""
     GAINS: ClassVar[tuple[GainSpec, ...]] = ()
     labels: tuple[str, ...] = ()
     """Names of the internal record, snake_case with a unit suffix (``s_mps``)."""
+
+    def __init_subclass__(cls, **kwargs) -> None:
+        super().__init_subclass__(**kwargs)
+        if "GAINS" in cls.__dict__ and all(g.name != TRANSFER_TAU.name for g in cls.GAINS):
+            cls.GAINS = (*cls.GAINS, TRANSFER_TAU)
 
     def __init__(
         self, gains: Mapping[str, GainValue] | None = None, plant: CraneParams | None = None
@@ -149,18 +171,10 @@ class ControlLaw(ABC):
         """A new target while running. Default: start a new move from ``state``."""
         self.reset(state, target)
 
-    def switch_in(self, state: PlantState, target: float, last_force: float) -> None:
-        """Take over from another law at ``state`` that was applying ``last_force`` [N].
-
-        Default: a plain reset. Laws with an integrator override this to absorb the
-        difference (bumpless transfer) and document it.
-        """
-        self.reset(state, target)
-
     @abstractmethod
     def update(self, state: PlantState, dt: float) -> float:
         """One control step: the force [N] to hold until the next sample."""
 
     @abstractmethod
     def record(self) -> tuple[float, ...]:
-        """Internal values of the last update, in the order of ``labels``."""
+        """Internal values of the last update, named by ``labels`` (a NamedTuple)."""

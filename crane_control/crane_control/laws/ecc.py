@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 from crane_control.laws.base import GainSpec
-from crane_control.laws.common import TRANSFER_TAU, CachedLaw
+from crane_control.laws.common import CachedLaw
 from crane_sim.model import friction_rx
 
 
@@ -58,7 +58,7 @@ def step(state, dt, target, c, z):
     int_xi = x - lam * I  # decision 1
     f_rx = friction_rx(v, f0rx, eps, k_rx)  # eq. (3), nominal parameters
     f = -kp * (int_xi - target) - kxi * xi + lam * m * w + f_rx  # eq. (34)
-    return f, (I, th_prev), (xi, int_xi, I, f_rx)
+    return f, (I, th_prev), ECCRecord(xi_mps=xi, int_xi_m=int_xi, int_theta_rads=I, f_rx_n=f_rx)
 
 
 class ECCLaw(CachedLaw):
@@ -90,7 +90,7 @@ class ECCLaw(CachedLaw):
        (``set_plant``), not the simulator's: Cases 1-2 test exactly that mismatch.
     4. **set_target** keeps int(theta); the force steps by ``k_p * (new - old)``.
     5. **Law switch**: a reset plus the fading transfer bias of
-       :mod:`crane_control.laws.common` (an offset of int(theta) would move the final
+       :mod:`crane_control.loop` (an offset of int(theta) would move the final
        position by ``lambda_theta * offset``).
 
     A non-finite sample does not enter int(theta) (the force for it is non-finite and the
@@ -109,7 +109,6 @@ class ECCLaw(CachedLaw):
             0.0,
             1e3,
         ),
-        TRANSFER_TAU,
     )
     Record = ECCRecord
     constants = staticmethod(constants)

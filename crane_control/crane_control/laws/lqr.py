@@ -7,7 +7,7 @@ from typing import NamedTuple
 import numpy as np
 
 from crane_control.laws.base import GainSpec
-from crane_control.laws.common import TRANSFER_TAU, CachedLaw, check_option
+from crane_control.laws.common import CachedLaw, check_option
 from crane_sim.model import CraneParams, friction_rx
 
 
@@ -118,7 +118,8 @@ def step(state, dt, target, c, z):
     k1, k2, k3, k4, f0rx, eps, k_rx = c
     e = x - target
     f_rx = friction_rx(v, f0rx, eps, k_rx)  # eq. (3), nominal parameters
-    return -k1 * e - k2 * v - k3 * th - k4 * w + f_rx, z, (e, f_rx)  # eq. (33)
+    f = -k1 * e - k2 * v - k3 * th - k4 * w + f_rx  # eq. (33)
+    return f, z, LQRRecord(e_x_m=e, f_rx_n=f_rx)
 
 
 class LQRLaw(CachedLaw):
@@ -150,7 +151,7 @@ class LQRLaw(CachedLaw):
        q/r gains are ignored.
     3. **Stateless**: ``set_target`` only changes p_d (the force steps by
        ``k1 * (new - old)``); a law switch is a plain start plus the fading transfer bias
-       of :mod:`crane_control.laws.common`.
+       of :mod:`crane_control.loop`.
     """
 
     name = "lqr"
@@ -172,7 +173,6 @@ class LQRLaw(CachedLaw):
         GainSpec("q_theta", 100.0, "1/rad^2", "LQR weight on theta^2", 0.0, 1e8),
         GainSpec("q_thetadot", 1.0, "s^2/rad^2", "LQR weight on theta_dot^2", 0.0, 1e8),
         GainSpec("r", 0.1, "1/N^2", "LQR weight on F^2", 1e-6, 1e8),
-        TRANSFER_TAU,
     )
     Record = LQRRecord
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 from crane_control.laws.base import GainSpec
-from crane_control.laws.common import TRANSFER_TAU, CachedLaw
+from crane_control.laws.common import CachedLaw
 
 
 class PDRecord(NamedTuple):
@@ -29,7 +29,7 @@ def step(state, dt, target, c, z):
     x, v, th, w = state
     kp, kd, kth, kw = c
     e = x - target
-    return -kp * e - kd * v - kth * th - kw * w, z, (e,)
+    return -kp * e - kd * v - kth * th - kw * w, z, PDRecord(e_x_m=e)
 
 
 class PDLaw(CachedLaw):
@@ -44,7 +44,7 @@ class PDLaw(CachedLaw):
     trolley towards the side the payload swings to); the defaults are chosen for the
     testbed, not taken from the paper. Stateless: ``set_target`` only changes p_d; a law
     switch is a plain start plus the fading transfer bias of
-    :mod:`crane_control.laws.common`.
+    :mod:`crane_control.loop`.
     """
 
     name = "pd"
@@ -53,7 +53,6 @@ class PDLaw(CachedLaw):
         GainSpec("k_d", 25.0, "N s/m", "trolley velocity gain", 0.0, 1e4),
         GainSpec("k_theta", -10.0, "N/rad", "swing angle gain", -1e4, 1e4),
         GainSpec("k_omega", -5.0, "N s/rad", "swing rate gain", -1e4, 1e4),
-        TRANSFER_TAU,
     )
     Record = PDRecord
     constants = staticmethod(constants)

@@ -6,7 +6,7 @@ import math
 from typing import NamedTuple
 
 from crane_control.laws.base import GainSpec
-from crane_control.laws.common import TRANSFER_TAU, CachedLaw
+from crane_control.laws.common import CachedLaw
 from crane_sim.model import friction_rx
 
 
@@ -52,7 +52,7 @@ def step(state, dt, target, c, z):
     den = l - a21 * cs
     f_rx = friction_rx(v, f0rx, eps, k_rx)  # eq. (3), nominal parameters
     if not den > 1e-9 * l:  # decision 3
-        return math.nan, z, (s11, f_rx)
+        return math.nan, z, SMCRecord(s11_mps=s11, f_rx_n=f_rx)
     cc = (mx + mp * sn * sn) * l / den
     f = (
         -cc * ks * math.tanh(s11)  # eq. (36), reaching sign corrected
@@ -60,7 +60,7 @@ def step(state, dt, target, c, z):
         - cc * (l11 * v + l21 * w - a21g_l * sn)
         + f_rx  # friction compensation, as in (33)-(34)
     )
-    return f, z, (s11, f_rx)
+    return f, z, SMCRecord(s11_mps=s11, f_rx_n=f_rx)
 
 
 class SMCLaw(CachedLaw):
@@ -120,7 +120,7 @@ class SMCLaw(CachedLaw):
        still be <= 1e-9 l (|th| > pi/2 with |alpha_21| >= l), the law returns NaN and the
        loop sends 0 N.
     4. **Stateless**: ``set_target`` only changes p_d; a law switch is a plain start plus
-       the fading transfer bias of :mod:`crane_control.laws.common`.
+       the fading transfer bias of :mod:`crane_control.loop`.
     """
 
     name = "smc"
@@ -146,7 +146,6 @@ class SMCLaw(CachedLaw):
             "alpha_21", -0.3, "m/rad", "swing rate weight of the surface, eq. (36)", -1e3, 0.0
         ),
         GainSpec("k_s", 1.3, "m/s^2", "reaching gain, ds11/dt = -k_s tanh(s11)", 0.0, 1e3),
-        TRANSFER_TAU,
     )
     Record = SMCRecord
     constants = staticmethod(constants)
