@@ -30,8 +30,8 @@ from crane_control.csvlog.paramlog import (
 )
 from crane_control.csvlog.runlog import RunLog, validate_settings
 from crane_control.csvlog.seqtrack import SeqTracker
+from crane_control.laws import LAW_IDS, LAW_NAMES
 from crane_msgs_py.controller_state import CONTROLLER_STATE_HEADER as HEADER
-from crane_msgs_py.topics import LAW_IDS, LAW_NAMES
 
 APDSMC = (*HEADER, "s_mps", "int_s_m", "P_hat_1_kg", "P_hat_2_n", "P_hat_3_ns2pm2")
 LQR = HEADER
@@ -446,7 +446,7 @@ import resource, signal, sys, json
 sys.path[:0] = {sys.path!r}
 from test_csvlog import APDSMC, HEADER, record
 from crane_control.csvlog.runlog import RunLog
-from crane_msgs_py.topics import LAW_NAMES
+from crane_control.laws import LAW_NAMES
 signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
 resource.setrlimit(resource.RLIMIT_FSIZE, (20000, 20000))
 log = RunLog({str(tmp_path / "run")!r}, HEADER, LAW_NAMES)

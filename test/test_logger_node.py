@@ -21,10 +21,11 @@ import pandas as pd
 import pytest
 import yaml
 
+from crane_control.laws import LAW_IDS
 from crane_msgs_py.controller_state import CONTROLLER_STATE_HEADER, RecordEncoder
 from crane_msgs_py.convert import JointStateWriter, stamp_to_seconds
 from crane_msgs_py.qos import DIAGNOSTICS_QOS, LOGGING_QOS, RECORD_QOS
-from crane_msgs_py.topics import CONTROLLER_STATE, DIAGNOSTICS, JOINT_STATES, LAW_IDS
+from crane_msgs_py.topics import CONTROLLER_STATE, DIAGNOSTICS, JOINT_STATES
 
 from helpers import NodeProcess, executable
 

@@ -34,6 +34,7 @@ from std_msgs.msg import Float64MultiArray
 from crane_control.csvlog.files import RunFolderError, default_run_folder
 from crane_control.csvlog.paramlog import ParamHistory, params_yaml
 from crane_control.csvlog.runlog import RunLog, validate_settings
+from crane_control.laws import LAW_NAMES
 from crane_msgs_py.cdr import joint_state_stamp
 from crane_msgs_py.controller_state import CONTROLLER_STATE_HEADER, RecordDecoder
 from crane_msgs_py.convert import stamp_to_seconds
@@ -44,7 +45,6 @@ from crane_msgs_py.topics import (
     CONTROLLER_STATE,
     DIAGNOSTICS,
     JOINT_STATES,
-    LAW_NAMES,
     PARAMETER_EVENTS,
 )
 
