@@ -1,6 +1,8 @@
 # Table I of the paper: the control gains of every law, unchanged in all experiments.
 # Usage: --ros-args --params-file params/table1.yaml  (node crane_controller).
 # Every gain is a live parameter <law>.<gain>; see docs/laws.md for units and meaning.
+# Doubles are written with a dot (50.0: a YAML 50 is an integer, refused for a double);
+# the options are booleans. Check a file before a run: python -m crane_control.paramfiles.
 # pd is not in the paper: its gains are this suite's baseline defaults.
 crane_controller:
   ros__parameters:
@@ -11,11 +13,13 @@ crane_controller:
       gamma: 8.0         # [m/(rad s)] eq. (7)
       alpha: 10.0        # [m/rad]  eq. (13)
       sigma: [20.0, 20.0, 20.0]   # diag of sigma, eq. (18) uses its inverse
+      # use_sign: true   # a boolean option (not 0.0/1.0): sign(s) of eq. (17), not the paper's
     lqr:
       k1: 35.0           # [N/m]     eq. (33)
       k2: 20.0           # [N s/m]
       k3: -10.0          # [N/rad]
       k4: -5.4           # [N s/rad]
+      # synthesize: true # a boolean option: k1..k4 computed by LQR (not in the paper)
     ecc:
       k_p: 20.0          # [N/m]     eq. (34)
       k_xi: 6.0          # [N s/m]

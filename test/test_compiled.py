@@ -27,7 +27,7 @@ TABLE1 = COMPARE.table1_gains()
 TOL = 1e-12
 
 APDSMC_GAINS = {
-    "sign": {**TABLE1["apdsmc"], "use_sign": 1.0},  # eq. (17)
+    "sign": {**TABLE1["apdsmc"], "use_sign": True},  # eq. (17)
     "p_hat_projection": {"sigma": (0.05, 0.05, 0.05), "p_hat_limit": (2.0, 1.0, 0.05)},
     "stiff_fast_adaptation": {"k_p": 200.0, "k_d": 30.0, "sigma": (0.5, 0.5, 0.5)},
 }

@@ -28,6 +28,7 @@ from std_msgs.msg import Float64, Float64MultiArray
 from std_srvs.srv import Trigger
 
 from crane_control.controller_node import NODE_NAME, ControllerNode, RecordPacker
+from crane_control.controller_params import schema
 from crane_control.laws import LAWS
 from crane_control.laws.base import ControlLaw, GainSpec
 from crane_control.loop import ControlLoop
@@ -38,8 +39,10 @@ from crane_msgs_py.convert import (
     controller_state_to_dict,
     nanoseconds_to_stamp,
 )
+from crane_msgs_py.paramnames import RCLPY_PARAMETERS
+from crane_msgs_py.params import declared, descriptor, ros_value, value_of
 from crane_msgs_py.qos import CONTROL_QOS, DIAGNOSTICS_QOS
-from crane_msgs_py.runtime import make_executor
+from crane_msgs_py.runtime import StartupError, make_executor
 from crane_msgs_py.topics import (
     CONTROLLER_STATE,
     DIAGNOSTICS,
@@ -517,7 +520,7 @@ def test_an_atomic_set_with_one_bad_value_applies_none(make_harness, bad_param, 
         (double("max_force", 0.0), "max_force must be > 0"),
         (double("stale_timeout", 0.0), "stale_timeout must be > 0"),
         (double("target_position", math.nan), "target_position"),
-        (Parameter("apdsmc.use_sign", Parameter.Type.DOUBLE, 0.5), "use_sign"),
+        (double("apdsmc.use_sign", 1.0), "type"),  # a boolean: rclpy's type check
     ],
     ids=lambda p: p.name if isinstance(p, Parameter) else None,
 )
@@ -532,6 +535,73 @@ def test_a_bad_value_is_rejected_with_a_reason_the_old_value_kept_and_the_force_
     assert h.get(param.name) == old
     _, more = h.closed_loop(s, 100, 101)
     assert_same(forces + more, list(reference("apdsmc", 101).force), "force unchanged")
+
+
+def test_every_declared_parameter_is_the_schemas_with_its_descriptor_and_default(ros_context):
+    node = ControllerNode(laws=TEST_LAWS, default_law="pd", context=ros_context)
+    try:
+        expected = schema(TEST_LAWS, default_law="pd")
+        assert declared(node) - RCLPY_PARAMETERS == {p.name for p in expected}
+        for p in expected:
+            assert node.describe_parameter(p.name) == descriptor(p), p.name
+            value = value_of(node.get_parameter(p.name))
+            want = ros_value(p)
+            assert value == (tuple(want) if isinstance(want, list) else want), p.name
+            assert type(value) is type(p.default), p.name  # 50.0 stays a double, False a bool
+    finally:
+        node.destroy_node()
+
+
+@pytest.mark.parametrize(
+    "param, reason",
+    [
+        (double("apdsmc.use_sign", 0.0), "apdsmc.use_sign is a boolean: true or false, got 0.0"),
+        (
+            Parameter("apdsmc.k_p", Parameter.Type.BOOL, True),
+            "apdsmc.k_p must be a number [N/m], got True",
+        ),
+        (
+            Parameter("lqr.synthesize", Parameter.Type.INTEGER, 1),
+            "lqr.synthesize is a boolean: true or false, got 1",
+        ),
+        (
+            Parameter("max_force", Parameter.Type.INTEGER, 50),
+            "max_force must be a floating-point number [N] (write 50.0), got 50",
+        ),
+    ],
+    ids=["use_sign 0.0", "k_p true", "synthesize 1", "max_force 50"],
+)
+def test_a_start_value_of_the_wrong_type_is_refused_with_the_schemas_reason(
+    ros_context, param, reason
+):
+    with pytest.raises(StartupError) as e:
+        ControllerNode(context=ros_context, parameter_overrides=[param])
+    assert str(e.value) == f"parameter '{param.name}': {reason}"
+
+
+@needs_apdsmc
+def test_use_sign_is_a_live_boolean_that_switches_to_sign_s_on_the_next_step(make_harness):
+    h = make_harness()
+    for wrong in (
+        double("apdsmc.use_sign", 1.0),
+        Parameter("apdsmc.k_p", Parameter.Type.BOOL, True),
+    ):
+        (res,) = h.set(wrong)
+        assert not res.successful and "type" in res.reason, res.reason
+    assert h.get("apdsmc.use_sign", "apdsmc.k_p") == [False, 50.0]
+    s, forces = h.closed_loop(REST, 0, 100)
+    (res,) = h.set(Parameter("apdsmc.use_sign", Parameter.Type.BOOL, True))
+    assert res.successful, res.reason
+    assert h.get("apdsmc.use_sign") is True
+    _, more = h.closed_loop(s, 100, 150)
+
+    def change(k, loop):
+        if k == 100:
+            loop.law.set_gains({"use_sign": True})
+
+    ref = reference("apdsmc", 150, before_step=change)
+    assert_same(forces + more, list(ref.force), "sign(s) of eq. (17) from sample 100")
+    assert list(ref.force[100:]) != list(reference("apdsmc", 150).force[100:])
 
 
 @needs_apdsmc
@@ -830,8 +900,6 @@ def test_diagnostics_report_rate_counts_and_state_at_about_1_hz(make_harness):
 
 
 def test_a_bad_start_value_is_a_clear_error(ros_context):
-    from crane_msgs_py.runtime import StartupError
-
     with pytest.raises(StartupError, match=r"cable_length must be >= 0\.05 and <= 20 m, got 0\.0"):
         ControllerNode(
             default_law="pd",

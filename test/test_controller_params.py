@@ -111,7 +111,7 @@ def test_an_atomic_set_with_one_bad_value_is_refused_as_a_whole():
 def test_lqr_synthesis_that_fails_is_a_clear_value_error():
     broken = CraneParams(trolley_mass=1e-300)  # not .checked(): the law must still refuse
     with pytest.raises(ValueError, match=r"^lqr synthesis failed for these weights/plant \("):
-        LQRLaw({"synthesize": 1.0}, broken)
+        LQRLaw({"synthesize": True}, broken)
 
 
 # In range, yet the Riccati solver gives up (found by a random search over the ranges with
@@ -130,7 +130,7 @@ ILL_CONDITIONED = {
 
 
 def test_lqr_synthesis_failure_in_a_set_is_a_refusal_and_no_exception():
-    current = {**defaults("lqr"), "lqr.synthesize": 1.0}
+    current = {**defaults("lqr"), "lqr.synthesize": True}
     assert validate_config(current, LAWS) == ""
     for name, value in ILL_CONDITIONED.items():
         assert validate_set({name: value}, current, LAWS, complete=False) == "", name

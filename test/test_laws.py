@@ -43,7 +43,7 @@ def test_default_gains_are_valid(name):
 
 def _scalar_gain_with_positive_lower_bound(cls):
     for g in cls.GAINS:
-        if not g.length and g.lo >= 0.0 and g.name != "transfer_tau":
+        if g.type == "double" and g.lo >= 0.0 and g.name != "transfer_tau":
             return g
     raise AssertionError(f"{cls.name} has no non-negative scalar gain")
 
@@ -61,6 +61,8 @@ def test_a_negative_gain_is_rejected_with_a_reason_naming_it(name):
 def test_non_finite_or_non_numeric_gains_are_rejected(name, bad):
     cls = LAWS[name]
     for g in cls.GAINS:
+        if g.type == "bool":
+            continue  # True is an option's value; the options' own test is below
         value = [bad] * g.length if g.length else bad
         assert cls.validate({g.name: value}) != "", (g.name, bad)
 
@@ -84,9 +86,13 @@ def test_apdsmc_sigma_must_be_three_positive_elements():
 
 
 @pytest.mark.parametrize(("cls", "option"), [(APDSMCLaw, "use_sign"), (LQRLaw, "synthesize")])
-def test_options_accept_only_exactly_zero_or_one(cls, option):
-    assert cls.validate({option: 0.0}) == "" and cls.validate({option: 1.0}) == ""
-    assert "must be 0.0 or 1.0" in cls.validate({option: 0.5})
+def test_options_are_booleans_and_the_old_zero_or_one_is_refused_with_a_hint(cls, option):
+    assert cls.validate({option: True}) == "" and cls.validate({option: False}) == ""
+    for old in (0.0, 1.0, 0.5, 1, "true", None):
+        assert cls.validate({option: old}) == (
+            f"{option} is a boolean: true or false, got {old!r}"
+        ), old
+    assert cls.default_gains()[option] is False and cls({option: True}).gains[option] is True
 
 
 def test_smc_alpha_21_must_not_be_positive():
@@ -260,7 +266,7 @@ def test_a_non_finite_sample_does_not_poison_the_integrators(cls):
 
 
 def test_use_sign_replaces_tanh_by_sign_in_eq_17():
-    tanh_law, sign_law = started(APDSMCLaw), started(APDSMCLaw, use_sign=1.0)
+    tanh_law, sign_law = started(APDSMCLaw), started(APDSMCLaw, use_sign=True)
     s = MOVING.x_dot - 8.0 * MOVING.theta - 10.0 * MOVING.theta_dot
     diff = sign_law.update(MOVING, 0.0) - tanh_law.update(MOVING, 0.0)
     assert diff == pytest.approx(-10.0 * (math.copysign(1.0, s) - math.tanh(s)), rel=1e-12)
@@ -380,12 +386,12 @@ def test_linearised_model_matches_the_nonlinear_accelerations_near_rest():
 
 
 def test_synthesize_uses_the_riccati_gains_of_the_nominal_plant():
-    law = LQRLaw({"synthesize": 1.0, "q_x": 50.0, "r": 0.2})
+    law = LQRLaw({"synthesize": True, "q_x": 50.0, "r": 0.2})
     expect = lqr_gains(NOMINAL, [50.0, 10.0, 100.0, 1.0], 0.2)
     assert law.effective_gains == pytest.approx(expect, rel=1e-12)
     law.set_plant(CraneParams(payload_mass=2.0))
     assert law.effective_gains != pytest.approx(expect)
-    law.set_gains({"synthesize": 0.0})
+    law.set_gains({"synthesize": False})
     assert law.effective_gains == (35.0, 20.0, -10.0, -5.4)
 
 

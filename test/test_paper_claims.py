@@ -249,7 +249,7 @@ def test_sign_instead_of_tanh_chatters_at_the_sample_rate():
     # in the Coulomb friction and ends short of the target (measured -6.6 cm), which is
     # what this suite's use_sign = 1 is for: the chattering comparison, not positioning.
     tanh_run = run("apdsmc")[0]
-    sign_run = simulate(APDSMCLaw({"use_sign": 1.0}), NOMINAL, DURATION, target=TARGET)
+    sign_run = simulate(APDSMCLaw({"use_sign": True}), NOMINAL, DURATION, target=TARGET)
     late = tanh_run.t >= 10.0
     tv_tanh = np.sum(np.abs(np.diff(tanh_run.force[late])))
     tv_sign = np.sum(np.abs(np.diff(sign_run.force[late])))

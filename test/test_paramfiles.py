@@ -73,6 +73,71 @@ def test_a_wildcard_section_must_hold_names_every_node_declares(tmp_path):
     assert len(errs) == 2
 
 
+# --- values: the controller's schema, before a run -------------------------------------------
+
+
+def controller_file(tmp_path, body: str):
+    return write(tmp_path, "crane_controller:\n  ros__parameters:\n" + body)
+
+
+@pytest.mark.parametrize(
+    "body, reason",
+    [
+        (
+            "    apdsmc:\n      use_sign: 1.0\n",
+            "apdsmc.use_sign is a boolean: true or false, got 1.0",
+        ),
+        (
+            "    lqr:\n      synthesize: 0\n",
+            "lqr.synthesize is a boolean: true or false, got 0",
+        ),
+        (
+            "    apdsmc:\n      k_p: true\n",
+            "apdsmc.k_p must be a number [N/m], got True",
+        ),
+        (
+            "    apdsmc:\n      k_p: 50\n",
+            "apdsmc.k_p must be a floating-point number [N/m] (write 50.0), got 50",
+        ),
+        (
+            "    apdsmc:\n      k_p: -5.0\n",
+            "apdsmc.k_p must be > 0 and <= 10000 N/m, got -5.0",
+        ),
+        (
+            "    apdsmc:\n      sigma: [20.0, 20.0]\n",
+            "apdsmc.sigma must have 3 elements [1], got 2",
+        ),
+        (
+            "    apdsmc:\n      sigma: [20, 20, 20]\n",
+            "apdsmc.sigma must be a floating-point number [1] (write 20.0), got 20",
+        ),
+        (
+            "    plant:\n      cable_length: 0.0\n",
+            "plant.cable_length must be >= 0.05 and <= 20 m, got 0.0",
+        ),
+        ("    max_force: .nan\n", "max_force must be finite [N], got nan"),
+        (
+            "    law: magic\n",
+            "unknown law 'magic': choose one of apdsmc, ecc, lqr, pd, smc",
+        ),
+    ],
+    ids=lambda v: v.split(":")[0].strip() if v.endswith("\n") else None,
+)
+def test_a_value_the_schema_refuses_is_found_with_the_nodes_reason(tmp_path, body, reason):
+    f = controller_file(tmp_path, body)
+    assert check_files([f]) == [f"{f}: crane_controller: {reason}"]
+
+
+def test_values_of_the_right_type_are_accepted_as_rcl_reads_them(tmp_path):
+    f = controller_file(
+        tmp_path,
+        "    law: lqr\n    max_force: 80.0\n"
+        "    apdsmc: {use_sign: true, sigma: [10.0, 20.0, 30.0]}\n"
+        "    lqr: {synthesize: true, r: 1e-6, q_x: 2.5E+2}\n",  # rcl: 1e-6 is a double
+    )
+    assert check_files([f]) == []
+
+
 # --- malformed files: one line each, never a traceback -------------------------------------
 
 

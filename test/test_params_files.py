@@ -8,15 +8,18 @@ from pathlib import Path
 import pytest
 import yaml
 
+from crane_control.controller_params import SCHEMA
 from crane_control.driver_core import DriverConfig
 from crane_control.laws import LAWS
 from crane_control.paramfiles import check_files
+from crane_msgs_py.schema import by_name
 from crane_sim.model import PARAM_UNITS, CraneParams, case3_disturbance, validate_params
 from crane_sim.plant import validate_settings
 
 from helpers import ROOT
 
 PARAMS = ROOT / "params"
+CONTROLLER = by_name(SCHEMA)
 FILES = sorted(p.name for p in PARAMS.glob("*.yaml"))
 
 # Table I of the paper, typed in from the paper (not from the code), with the parameter
@@ -76,14 +79,22 @@ def test_the_expected_files_exist():
     }
 
 
+def is_option(node: str, key: str) -> bool:
+    """A boolean of the controller's schema (apdsmc.use_sign, lqr.synthesize)."""
+    return node == "crane_controller" and CONTROLLER[key].type == "bool"
+
+
 @pytest.mark.parametrize("name", FILES)
-def test_structure_is_node_then_ros__parameters_and_every_value_is_a_float(name):
+def test_structure_is_node_then_ros__parameters_and_every_value_a_float_or_an_option(name):
     doc = load(name)
     assert isinstance(doc, dict) and doc
     for node, body in doc.items():
         assert node in {"crane_sim", "crane_controller"}, node
         assert list(body) == ["ros__parameters"], (name, node)
         for key, v in flatten(body["ros__parameters"]).items():
+            if is_option(node, key):
+                assert type(v) is bool, (name, key, v)
+                continue
             values = v if isinstance(v, list) else [v]
             assert values and all(type(e) is float and math.isfinite(e) for e in values), (
                 name,
@@ -93,14 +104,17 @@ def test_structure_is_node_then_ros__parameters_and_every_value_is_a_float(name)
 
 
 @pytest.mark.parametrize("name", FILES)
-def test_rclpy_reads_every_file_as_doubles(name):
+def test_rclpy_reads_every_file_as_doubles_and_the_options_as_booleans(name):
     from rcl_interfaces.msg import ParameterType
     from rclpy.parameter import parameter_dict_from_yaml_file
 
     for node in load(name):
         params = parameter_dict_from_yaml_file(str(PARAMS / name), target_nodes=[node])
         assert set(params) == set(node_params(name, node))
-        for p in params.values():
+        for key, p in params.items():
+            if is_option(node, key):
+                assert p.value.type == ParameterType.PARAMETER_BOOL, key
+                continue
             assert p.value.type in (
                 ParameterType.PARAMETER_DOUBLE,
                 ParameterType.PARAMETER_DOUBLE_ARRAY,

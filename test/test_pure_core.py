@@ -14,6 +14,7 @@ PURE_MODULES = [
     "crane_msgs_py.topics",
     "crane_msgs_py.childproc",
     "crane_msgs_py.paramnames",
+    "crane_msgs_py.schema",
     "crane_sim.model",
     "crane_sim.plant",
     "crane_sim.testbed_protocol",
@@ -36,6 +37,7 @@ PURE_MODULES = [
     "crane_control.driver_core",
     "crane_control.controller_params",
     "crane_control.paramfiles",
+    "crane_control.paramdoc",
 ]
 FORBIDDEN = ("rclpy", "sensor_msgs", "std_msgs", "rcl_interfaces", "diagnostic_msgs")
 

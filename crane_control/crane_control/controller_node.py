@@ -31,16 +31,15 @@ from std_srvs.srv import Trigger
 from crane_control.controller_params import (
     DEFAULT_LAW,
     NODE_NAME,
-    PLANT_DESCRIPTIONS,
     PLANT_PREFIX,
-    SETTINGS,
     build_law,
     plant_from,
+    schema,
     validate_config,
     validate_set,
 )
 from crane_control.laws import LAWS
-from crane_control.laws.base import ControlLaw, GainSpec
+from crane_control.laws.base import ControlLaw
 from crane_control.loop import ControlLoop
 from crane_msgs_py.convert import (
     CONTROLLER_STATE_HEADER,
@@ -48,12 +47,7 @@ from crane_msgs_py.convert import (
     check_labels,
     crane_state_from_joint_state,
 )
-from crane_msgs_py.params import (
-    LiveParameters,
-    float_array_descriptor,
-    float_descriptor,
-    string_descriptor,
-)
+from crane_msgs_py.params import LiveParameters
 from crane_msgs_py.qos import CONTROL_QOS, DIAGNOSTICS_QOS, RECORD_QOS
 from crane_msgs_py.runtime import StartupError, run_nodes
 from crane_msgs_py.topics import (
@@ -63,7 +57,7 @@ from crane_msgs_py.topics import (
     JOINT_STATES,
     LAW_IDS,
 )
-from crane_sim.model import PARAM_RANGES, PARAM_UNITS, CraneParams, PlantState
+from crane_sim.model import PlantState
 
 DIAGNOSTICS_PERIOD = 1.0
 """[s] between the regular /diagnostics messages."""
@@ -218,22 +212,6 @@ class StaleWatchdog:
 # --- the node ------------------------------------------------------------------------------
 
 
-def _gain_descriptor(law: type[ControlLaw], g: GainSpec):
-    desc = f"{law.name} law: {g.description}"
-    if g.strict_lo:
-        desc += f" (> {g.lo:g})"
-    if g.length:
-        return float_array_descriptor(desc, g.unit, g.lo, g.hi, g.read_only)
-    return float_descriptor(desc, g.unit, g.lo, g.hi, g.read_only)
-
-
-def _as_param_value(v: object) -> object:
-    """A GainSpec default as a ROS parameter value: floats, never ints (type-stable)."""
-    if isinstance(v, (list, tuple)):
-        return [float(e) for e in v]
-    return float(v)
-
-
 class ControllerNode(Node):
     """The crane controller: see the module docstring and ``docs/controller.md``.
 
@@ -311,24 +289,8 @@ class ControllerNode(Node):
     # --- parameters ---------------------------------------------------------------------
 
     def _declare(self, default_law: str) -> None:
-        d = self.params.declare
-        d("law", default_law, string_descriptor("control law", tuple(sorted(self._laws))))
-        for name, st in SETTINGS.items():
-            d(name, st.default, float_descriptor(st.description, st.unit, st.lo, st.hi))
-        defaults = CraneParams()
-        for f, desc in PLANT_DESCRIPTIONS.items():
-            lo, hi = PARAM_RANGES[f]
-            d(
-                PLANT_PREFIX + f,
-                float(getattr(defaults, f)),
-                float_descriptor(
-                    desc + " (nominal plant of the model-based laws)", PARAM_UNITS[f], lo, hi
-                ),
-            )
-        for name in sorted(self._laws):
-            cls = self._laws[name]
-            for g in cls.GAINS:
-                d(f"{name}.{g.name}", _as_param_value(g.default), _gain_descriptor(cls, g))
+        # the whole schema: law, settings, plant.*, every law's gains (controller_params)
+        self.params.declare_schema(schema(self._laws, default_law))
         self.params.refuse_unknown_overrides()
         # Each value was checked as it was declared; now the start configuration as a whole.
         reason = validate_config(self._values, self._laws, make_law)
@@ -336,8 +298,14 @@ class ControllerNode(Node):
             raise StartupError(reason)
 
     def _validate(self, proposed: dict[str, object]) -> str:
+        # each value has passed its schema Param (LiveParameters); now the values together
         return validate_set(
-            proposed, self._values, self._laws, complete=self._ready, make=make_law
+            proposed,
+            self._values,
+            self._laws,
+            complete=self._ready,
+            make=make_law,
+            each_checked=True,
         )
 
     def _apply(self, accepted: dict[str, object]) -> None:

@@ -1,16 +1,19 @@
 """The parameters of the controller node ``crane_controller`` and their validation (pure).
 
-The node (:mod:`crane_control.controller_node`) declares exactly what this module lists
-(:func:`parameter_names`) and refuses a value with the reasons given here, so the
-parameter-file checker (:mod:`crane_control.paramfiles`) and the tests can use both
-without ROS. Parameters:
+The node's whole schema is :func:`schema` (:class:`~crane_msgs_py.schema.Param` each): the
+node (:mod:`crane_control.controller_node`) declares exactly it, the parameter-file checker
+(:mod:`crane_control.paramfiles`) checks files against it, and the table of
+``docs/controller.md`` is printed from it (:mod:`crane_control.paramdoc`). Parameters:
 
 - ``law``: the active law, one of :data:`crane_control.laws.LAWS`;
 - the settings of :data:`SETTINGS` (target, travel limits, saturation, gaps, stale input);
-- ``plant.<field>``: the nominal plant of the model-based laws, the fields of
-  :class:`~crane_sim.model.CraneParams` with the ranges of
+- ``plant.<field>`` (:data:`PLANT`): the nominal plant of the model-based laws, the fields
+  of :class:`~crane_sim.model.CraneParams` with the ranges of
   :data:`~crane_sim.model.PARAM_RANGES`;
-- ``<law>.<gain>``: every gain of every law (:class:`~crane_control.laws.base.GainSpec`).
+- ``<law>.<gain>``: every gain of every law (its ``GAINS``, :func:`law_params`).
+
+Each value is checked on its own by its Param; the rules here tie values together
+(:func:`validate_set`).
 
 The target must lie within the travel limits ``[travel_min, travel_max]``: the rail of
 about 1 m that the driver protects with the same limits (their defaults are the
@@ -21,14 +24,13 @@ both in one request to move the rail and the target together.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from typing import NamedTuple
 
 from crane_control.driver_core import DriverConfig
 from crane_control.laws import LAWS
 from crane_control.laws.base import ControlLaw
 from crane_control.loop import DEFAULT_MAX_FORCE, DEFAULT_MAX_GAP, LOOP_SETTINGS
-from crane_control.loop import validate_loop_setting as _validate_loop_setting
-from crane_sim.model import PARAM_UNITS, CraneParams, check_range, validate_params
+from crane_msgs_py.schema import Param, Schema, by_name, check_values
+from crane_sim.model import PARAM_RANGES, PARAM_UNITS, CraneParams
 
 NODE_NAME = "crane_controller"
 DEFAULT_LAW = "apdsmc"
@@ -43,58 +45,64 @@ TRAVEL_LIMIT = 100.0
 _DRIVER = DriverConfig()
 
 
-class Setting(NamedTuple):
-    """One double parameter of the node: default, unit, declared range, description."""
-
-    default: float
-    unit: str
-    lo: float
-    hi: float
-    description: str
-
-
-SETTINGS: dict[str, Setting] = {
-    "target_position": Setting(
-        DEFAULT_TARGET,
-        "m",
-        -TRAVEL_LIMIT,
-        TRAVEL_LIMIT,
-        "target trolley position p_d, within [travel_min, travel_max]; a new value starts "
-        "a new move",
-    ),
-    "travel_min": Setting(
-        _DRIVER.travel_min,
-        "m",
-        -TRAVEL_LIMIT,
-        TRAVEL_LIMIT,
-        "lowest target_position accepted (the rail's x-min end, as the driver's travel_min)",
-    ),
-    "travel_max": Setting(
-        _DRIVER.travel_max,
-        "m",
-        -TRAVEL_LIMIT,
-        TRAVEL_LIMIT,
-        "highest target_position accepted (the rail's x-max end, as the driver's travel_max)",
-    ),
-    "max_force": Setting(
-        DEFAULT_MAX_FORCE, "N", 0.0, LOOP_SETTINGS["max_force"][1], "force saturation, > 0"
-    ),
-    "max_gap": Setting(
-        DEFAULT_MAX_GAP,
-        "s",
-        0.0,
-        LOOP_SETTINGS["max_gap"][1],
-        "longest sample gap still integrated; a longer one is skipped (dt = 0)",
-    ),
-    "stale_timeout": Setting(
-        DEFAULT_STALE_TIMEOUT,
-        "s",
-        0.0,
-        STALE_TIMEOUT_MAX,
-        "no joint_states sample for this long is reported as stale input, > 0",
-    ),
+SETTINGS: dict[str, Param] = {
+    p.name: p
+    for p in (
+        Param(
+            "target_position",
+            DEFAULT_TARGET,
+            "m",
+            "target trolley position p_d, within [travel_min, travel_max]; a new value starts "
+            "a new move",
+            -TRAVEL_LIMIT,
+            TRAVEL_LIMIT,
+        ),
+        Param(
+            "travel_min",
+            _DRIVER.travel_min,
+            "m",
+            "lowest target_position accepted (the rail's x-min end, as the driver's travel_min)",
+            -TRAVEL_LIMIT,
+            TRAVEL_LIMIT,
+        ),
+        Param(
+            "travel_max",
+            _DRIVER.travel_max,
+            "m",
+            "highest target_position accepted (the rail's x-max end, as the driver's travel_max)",
+            -TRAVEL_LIMIT,
+            TRAVEL_LIMIT,
+        ),
+        Param(
+            "max_force",
+            DEFAULT_MAX_FORCE,
+            "N",
+            "force saturation: every command satisfies |F| <= max_force",
+            0.0,
+            LOOP_SETTINGS["max_force"][1],
+            strict_lo=True,
+        ),
+        Param(
+            "max_gap",
+            DEFAULT_MAX_GAP,
+            "s",
+            "longest sample gap still integrated; a longer one is skipped (dt = 0)",
+            0.0,
+            LOOP_SETTINGS["max_gap"][1],
+            strict_lo=True,
+        ),
+        Param(
+            "stale_timeout",
+            DEFAULT_STALE_TIMEOUT,
+            "s",
+            "no joint_states sample for this long is reported as stale input",
+            0.0,
+            STALE_TIMEOUT_MAX,
+            strict_lo=True,
+        ),
+    )
 }
-"""The node's double settings besides the plant and the gains."""
+"""The node's settings besides the law, the plant and the gains."""
 
 PLANT_PREFIX = "plant."
 PLANT_DESCRIPTIONS = {
@@ -106,45 +114,49 @@ PLANT_DESCRIPTIONS = {
     "friction_epsilon": "velocity scale epsilon of the friction tanh, eq. (3)",
     "friction_k_rx": "quadratic friction coefficient k_rx of eq. (3)",
 }
-"""``plant.<field>``: ranges and units from :mod:`crane_sim.model`."""
+PLANT: tuple[Param, ...] = tuple(
+    Param(
+        PLANT_PREFIX + f,
+        float(getattr(CraneParams(), f)),
+        PARAM_UNITS[f],
+        f"{desc} (nominal plant of the model-based laws)",
+        *PARAM_RANGES[f],
+    )
+    for f, desc in PLANT_DESCRIPTIONS.items()
+)
+"""``plant.<field>``: the fields of :class:`~crane_sim.model.CraneParams`, with the units
+and ranges of :mod:`crane_sim.model`."""
+
+
+def law_params(law_name: str, law: type[ControlLaw]) -> tuple[Param, ...]:
+    """The gains of ``law`` as the node declares them: ``<law_name>.<gain>``."""
+    return tuple(
+        g.renamed(f"{law_name}.{g.name}", f"{law_name} law: {g.description}") for g in law.GAINS
+    )
+
+
+def schema(laws: Mapping[str, type[ControlLaw]] = LAWS, default_law: str = DEFAULT_LAW) -> Schema:
+    """Every parameter the node declares with the law registry ``laws``, in its order:
+    ``law``, :data:`SETTINGS`, :data:`PLANT`, then each law's gains (laws by name)."""
+    return (
+        Param("law", default_law, "", "control law", choices=tuple(sorted(laws))),
+        *SETTINGS.values(),
+        *PLANT,
+        *(p for name in sorted(laws) for p in law_params(name, laws[name])),
+    )
+
+
+SCHEMA = schema()
+"""The node's schema with the suite's laws (:data:`crane_control.laws.LAWS`)."""
 
 
 def parameter_names(laws: Mapping[str, type[ControlLaw]] = LAWS) -> frozenset[str]:
     """Every parameter the node declares with the law registry ``laws`` (beside rclpy's
     own ``use_sim_time`` and the like)."""
-    names = {"law", *SETTINGS, *(PLANT_PREFIX + f for f in PARAM_UNITS)}
-    for law_name, cls in laws.items():
-        names.update(f"{law_name}.{g.name}" for g in cls.GAINS)
-    return frozenset(names)
+    return frozenset(p.name for p in schema(laws))
 
 
-# --- validation ---------------------------------------------------------------------------
-
-
-def validate_one(name: str, value: object, laws: Mapping[str, type[ControlLaw]]) -> str:
-    """Reason ``value`` is unacceptable for the node parameter ``name`` on its own, or "".
-    Names the node does not own (``use_sim_time``, ...) are accepted."""
-    if name == "law":
-        if not isinstance(value, str) or value not in laws:
-            return f"unknown law {value!r}: choose one of {', '.join(sorted(laws))}"
-        return ""
-    if name in ("max_force", "max_gap"):
-        return _validate_loop_setting(name, value)
-    if name in SETTINGS:
-        s = SETTINGS[name]
-        reason = check_range(name, value, s.unit, s.lo, s.hi)
-        if not reason and name == "stale_timeout" and not value > 0.0:
-            reason = f"stale_timeout must be > 0 and <= {STALE_TIMEOUT_MAX:g} s, got {value!r}"
-        return reason
-    if name.startswith(PLANT_PREFIX):
-        field = name[len(PLANT_PREFIX) :]
-        reason = validate_params({field: value})
-        return f"plant.{reason}" if reason else ""
-    law_name, dot, gain = name.partition(".")
-    if dot and law_name in laws:
-        reason = laws[law_name].validate({gain: value})
-        return _qualify(law_name, gain, reason) if reason else ""
-    return ""
+# --- validation: the schema checks each value, the rules below tie them together ------------
 
 
 def check_travel(values: Mapping[str, object], changed: Mapping[str, object]) -> str:
@@ -193,10 +205,8 @@ def build_law(cls: type[ControlLaw], values: Mapping[str, object]) -> ControlLaw
 LawBuilder = Callable[[type[ControlLaw], Mapping[str, object]], ControlLaw]
 
 
-def _qualify(law_name: str, gain: str, reason: str) -> str:
-    """Prefix a law's reason with the parameter name (``apdsmc.k_p must be ...``)."""
-    if gain and reason.startswith(gain):
-        return f"{law_name}.{reason}"
+def _qualify(law_name: str, reason: str) -> str:
+    """Prefix a law's own reason (a cross-gain condition) with the law's name."""
     return f"{law_name}: {reason}"
 
 
@@ -215,22 +225,21 @@ def validate_config(
 ) -> str:
     """Reason a complete configuration (every parameter of the node) cannot run, or "".
 
-    Checks every value on its own, the travel limits with the target, each law's full
-    gain set (the cross-gain conditions of ``Law.validate``), and builds a trial instance
-    of the active law with ``make``: a model-based law that cannot be synthesised for the
-    nominal plant is refused here.
+    Checks every value on its own (the schema), the travel limits with the target, each
+    law's full gain set (the cross-gain conditions of ``Law.validate``), and builds a
+    trial instance of the active law with ``make``: a model-based law that cannot be
+    synthesised for the nominal plant is refused here.
     """
-    for name, value in values.items():
-        reason = validate_one(name, value, laws)
-        if reason:
-            return reason
+    reason = check_values(by_name(schema(laws)), values)
+    if reason:
+        return reason
     reason = check_travel(values, {"target_position": values["target_position"]})
     if reason:
         return reason
     for law_name in sorted(laws):
         reason = laws[law_name].validate(gains_from(laws[law_name], values))
         if reason:
-            return _qualify(law_name, "", reason)
+            return _qualify(law_name, reason)
     return _trial(str(values["law"]), laws, values, make)
 
 
@@ -240,18 +249,20 @@ def validate_set(
     laws: Mapping[str, type[ControlLaw]],
     complete: bool = True,
     make: LawBuilder = build_law,
+    each_checked: bool = False,
 ) -> str:
     """Reason a set of parameters, applied together to ``current``, is unacceptable, or "".
 
-    Every proposed name is checked on its own; then, when ``current`` is ``complete`` (the
-    node has declared everything), the merged configuration as a whole: the travel limits
-    with the target when one of them changes, each touched law's full gain set, and, when
-    the active law, its gains or the plant change, a trial instance of the active law (see
-    :func:`validate_config`). One bad value refuses the whole set, so an atomic set
-    applies all or nothing.
+    Every proposed value is checked on its own against the schema (skipped when
+    ``each_checked``: the node's :class:`~crane_msgs_py.params.LiveParameters` has done it),
+    then, when ``current`` is ``complete`` (the node has declared everything), the values
+    together: the travel limits with the target when one of them changes, each touched
+    law's full gain set, and, when the active law, its gains or the plant change, a trial
+    instance of the active law (see :func:`validate_config`). One bad value refuses the
+    whole set, so an atomic set applies all or nothing.
     """
-    for name, value in proposed.items():
-        reason = validate_one(name, value, laws)
+    if not each_checked:
+        reason = check_values(by_name(schema(laws)), proposed)
         if reason:
             return reason
     if not complete:
@@ -265,7 +276,7 @@ def validate_set(
     for law_name in sorted(touched):
         reason = laws[law_name].validate(gains_from(laws[law_name], merged))
         if reason:
-            return _qualify(law_name, "", reason)
+            return _qualify(law_name, reason)
     active = str(merged["law"])
     plant_touched = any(n.startswith(PLANT_PREFIX) for n in proposed)
     if "law" in proposed or plant_touched or active in touched:

@@ -1,4 +1,4 @@
-"""Check ROS parameter files before a run: every node and parameter name must exist (pure).
+"""Check ROS parameter files before a run: names must exist, values fit the schema (pure).
 
 rcl applies a ``--params-file`` section only to the node it names and rclpy keeps a value
 for a name the node does not declare without a word, so a typo (``crane_controler:``,
@@ -13,12 +13,19 @@ Each node's names come from the table it declares from
 (:func:`crane_control.controller_params.parameter_names`,
 :func:`crane_sim.plant.parameter_names`, :func:`crane_control.driver_core.parameter_names`);
 the logger declares its few parameters inline, so they are listed here
-(:data:`LOGGER_PARAMETERS`). ``test_paramfiles`` holds every list equal to what the live
-node declares.
+(:data:`LOGGER_PARAMETERS`). ``test_params_runtime`` holds every list equal to what the
+live node declares.
+
+The values of a node that declares from a schema (:func:`node_schemas`: the controller)
+are checked too, each on its own, with the node's own reason (:meth:`Param.check` as a
+ROS value: ``k_p: 50`` is an integer, refused for a double; ``use_sign: 1.0`` is not a
+boolean). Rules that tie several values together (the target within the travel limits)
+are left to the node, which sees every file and ``-p`` merged.
 """
 
 from __future__ import annotations
 
+import re
 import sys
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
@@ -27,6 +34,7 @@ import yaml
 
 from crane_control import controller_params, driver_core
 from crane_msgs_py.paramnames import RCLPY_PARAMETERS, suggestion, unknown_parameter
+from crane_msgs_py.schema import Param, by_name
 from crane_sim import plant
 
 LOGGER_PARAMETERS = frozenset(
@@ -56,13 +64,30 @@ def node_parameters() -> dict[str, frozenset[str]]:
     return {node: names | RCLPY_PARAMETERS for node, names in own.items()}
 
 
-def _flatten(d: Mapping, prefix: str = "") -> Iterable[str]:
-    """Parameter names of a ``ros__parameters`` mapping (nested keys joined by '.')."""
+def node_schemas() -> dict[str, dict[str, Param]]:
+    """{node name: {parameter name: Param}} for the nodes that declare from a schema."""
+    return {controller_params.NODE_NAME: by_name(controller_params.SCHEMA)}
+
+
+class _RclLoader(yaml.SafeLoader):
+    """PyYAML as rcl reads a parameter file: ``1e-6`` (no dot) is a double there, not a
+    string as in YAML 1.1."""
+
+
+_RclLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?[0-9]+(?:\.[0-9]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
+
+
+def _flatten(d: Mapping, prefix: str = "") -> Iterable[tuple[str, object]]:
+    """(name, value) of a ``ros__parameters`` mapping (nested keys joined by '.')."""
     for k, v in d.items():
         if isinstance(v, Mapping):
             yield from _flatten(v, f"{prefix}{k}.")
         else:
-            yield f"{prefix}{k}"
+            yield f"{prefix}{k}", v
 
 
 def _node_of(key: object) -> str:
@@ -77,8 +102,15 @@ def _node_of(key: object) -> str:
     return k
 
 
-def check_document(doc: object, where: str, nodes: Mapping[str, frozenset[str]]) -> list[str]:
-    """Errors of one loaded parameter file (``where`` names it in each line)."""
+def check_document(
+    doc: object,
+    where: str,
+    nodes: Mapping[str, frozenset[str]],
+    schemas: Mapping[str, Mapping[str, Param]] | None = None,
+) -> list[str]:
+    """Errors of one loaded parameter file (``where`` names it in each line): unknown
+    nodes and names, and values their node's schema (``schemas``) refuses."""
+    schemas = node_schemas() if schemas is None else schemas
     if not isinstance(doc, Mapping) or not doc:
         got = "an empty file" if doc is None else f"a {type(doc).__name__}"
         return [
@@ -102,9 +134,22 @@ def check_document(doc: object, where: str, nodes: Mapping[str, frozenset[str]])
         if not isinstance(params, Mapping):
             errors.append(f"{where}: {key}: ros__parameters must map names to values")
             continue
-        for name in _flatten(params):
-            errors.extend(_check_name(name, node, nodes, where))
+        for name, value in _flatten(params):
+            found = list(_check_name(name, node, nodes, where))
+            errors.extend(found or _check_value(name, value, node, schemas, where))
     return errors
+
+
+def _check_value(name: str, value: object, node: str, schemas, where: str):
+    """The schema's reason for ``value``, for ``node`` (or every node, under ``/**``)."""
+    targets = schemas if node == WILDCARD else {node: schemas.get(node, {})}
+    for owner, params in targets.items():
+        p = params.get(name)
+        if p is None:
+            continue
+        reason = p.check(value, exact=True)
+        if reason:
+            yield f"{where}: {owner}: {reason}"
 
 
 def _check_name(name: str, node: str, nodes: Mapping[str, frozenset[str]], where: str):
@@ -140,7 +185,7 @@ def check_files(paths: Sequence[str | Path]) -> list[str]:
             errors.append(f"{p}: cannot read: {getattr(e, 'strerror', None) or e}")
             continue
         try:
-            doc = yaml.safe_load(text)
+            doc = yaml.load(text, Loader=_RclLoader)  # a SafeLoader: no objects
         except yaml.YAMLError as e:
             mark = getattr(e, "problem_mark", None) or getattr(e, "context_mark", None)
             at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
@@ -163,7 +208,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {e}", file=sys.stderr)
     if errors:
         return 2
-    print(f"ok: {len(args)} parameter file(s), every node and parameter name known")
+    print(f"ok: {len(args)} parameter file(s): every node and parameter name known, values valid")
     return 0
 
 

@@ -1,10 +1,14 @@
 """Declaring validated, live-tunable ROS parameters the same way in every node.
 
-Pattern (STYLE.md): each parameter is declared with a descriptor (description with the
-unit, ``floating_point_range`` for sliders, ``read_only`` where a run-time change makes no
-sense); an on-set callback calls a pure validator over the *whole* proposed set (so an
-atomic set with one bad value applies none) and rejects with its reason, which rclpy then
-returns to ``ros2 param set``; a post-set callback applies accepted values.
+Pattern (STYLE.md): a node's parameters are a schema (:mod:`crane_msgs_py.schema`, one
+pure :class:`~crane_msgs_py.schema.Param` each); :func:`descriptor` turns a Param into its
+ROS descriptor (description with the unit, ``floating_point_range`` / ``integer_range``
+for sliders, ``read_only`` where a run-time change makes no sense) and
+:meth:`LiveParameters.declare_schema` declares the whole schema. An on-set callback checks
+each proposed value with its Param, then calls the node's pure validator over the *whole*
+proposed set (so an atomic set with one bad value applies none) and rejects with the
+reason, which rclpy then returns to ``ros2 param set``; a post-set callback applies
+accepted values.
 
 A name in ``--params-file`` or ``-p`` that the node does not declare is an error too, not
 an override rclpy keeps and ignores (:func:`unknown_overrides`): each node calls
@@ -31,6 +35,7 @@ from rclpy.parameter import Parameter
 
 from crane_msgs_py.paramnames import unknown_parameter
 from crane_msgs_py.runtime import StartupError
+from crane_msgs_py.schema import Param, by_name, check_values
 
 Validator = Callable[[dict[str, object]], str]
 """Gets {name: proposed value} for the names in one set request; returns a reason or ""."""
@@ -39,16 +44,55 @@ Applier = Callable[[dict[str, object]], None]
 """Gets {name: accepted value} after a successful set."""
 
 
+_ROS_TYPES = {
+    "bool": ParameterType.PARAMETER_BOOL,
+    "int": ParameterType.PARAMETER_INTEGER,
+    "double": ParameterType.PARAMETER_DOUBLE,
+    "string": ParameterType.PARAMETER_STRING,
+    "double_array": ParameterType.PARAMETER_DOUBLE_ARRAY,
+    "int_array": ParameterType.PARAMETER_INTEGER_ARRAY,
+    "string_array": ParameterType.PARAMETER_STRING_ARRAY,
+}
+
+
+def descriptor(p: Param) -> ParameterDescriptor:
+    """The ROS descriptor of a schema parameter: its type, the description with the unit,
+    ``read_only``, and the range of a double (``floating_point_range``: rqt_reconfigure
+    draws a slider) or an int (``integer_range``). rclpy checks those ranges itself; an
+    array's per-element range and a strict bound are checked by :meth:`Param.check`."""
+    d = ParameterDescriptor(
+        name=p.name,
+        type=_ROS_TYPES[p.type],
+        description=p.full_description(),
+        read_only=p.read_only,
+    )
+    if p.choices:
+        d.additional_constraints = "one of: " + ", ".join(str(c) for c in p.choices)
+        d.description += f" ({d.additional_constraints})"
+    if p.lo is not None and p.hi is not None:
+        if p.type == "double":
+            d.floating_point_range = [
+                FloatingPointRange(from_value=float(p.lo), to_value=float(p.hi))
+            ]
+        elif p.type == "int":
+            d.integer_range = [IntegerRange(from_value=int(p.lo), to_value=int(p.hi), step=1)]
+    return d
+
+
+def ros_value(p: Param, value: object | None = None) -> object:
+    """``value`` (default: the default) as rclpy declares it: typed, arrays as lists."""
+    v = p.coerce(p.default if value is None else value)
+    return list(v) if isinstance(v, tuple) else v
+
+
+# The descriptors of the nodes that do not declare from a schema yet: the same rules.
+
+
 def float_descriptor(
     description: str, unit: str, lo: float, hi: float, read_only: bool = False
 ) -> ParameterDescriptor:
     """A double parameter with a range (rqt_reconfigure draws a slider)."""
-    return ParameterDescriptor(
-        type=ParameterType.PARAMETER_DOUBLE,
-        description=f"{description} [{unit}]",
-        floating_point_range=[FloatingPointRange(from_value=float(lo), to_value=float(hi))],
-        read_only=read_only,
-    )
+    return descriptor(Param("", 0.0, unit, description, lo, hi, read_only=read_only))
 
 
 def float_array_descriptor(
@@ -56,40 +100,23 @@ def float_array_descriptor(
 ) -> ParameterDescriptor:
     """A double-array parameter; the range is per element and enforced by our validator
     (rclpy's range check does not apply to arrays)."""
-    return ParameterDescriptor(
-        type=ParameterType.PARAMETER_DOUBLE_ARRAY,
-        description=f"{description} [{unit}], each element in [{lo:g}, {hi:g}]",
-        read_only=read_only,
-    )
+    return descriptor(Param("", (0.0,), unit, description, lo, hi, read_only=read_only))
 
 
 def int_descriptor(
     description: str, unit: str, lo: int, hi: int, read_only: bool = False
 ) -> ParameterDescriptor:
-    return ParameterDescriptor(
-        type=ParameterType.PARAMETER_INTEGER,
-        description=f"{description} [{unit}]",
-        integer_range=[IntegerRange(from_value=int(lo), to_value=int(hi), step=1)],
-        read_only=read_only,
-    )
+    return descriptor(Param("", 0, unit, description, lo, hi, read_only=read_only))
 
 
 def string_descriptor(
     description: str, choices: tuple[str, ...] = (), read_only: bool = False
 ) -> ParameterDescriptor:
-    extra = f" (one of: {', '.join(choices)})" if choices else ""
-    return ParameterDescriptor(
-        type=ParameterType.PARAMETER_STRING,
-        description=description + extra,
-        additional_constraints=extra.strip(" ()"),
-        read_only=read_only,
-    )
+    return descriptor(Param("", "", "", description, choices=choices, read_only=read_only))
 
 
 def bool_descriptor(description: str, read_only: bool = False) -> ParameterDescriptor:
-    return ParameterDescriptor(
-        type=ParameterType.PARAMETER_BOOL, description=description, read_only=read_only
-    )
+    return descriptor(Param("", False, "", description, read_only=read_only))
 
 
 def value_of(p: Parameter) -> object:
@@ -101,22 +128,36 @@ def value_of(p: Parameter) -> object:
 
 
 class LiveParameters:
-    """Declares parameters on ``node`` and routes set requests through ``validate`` and
-    ``apply``. Names that a node declares but the validator does not know are accepted
-    unchanged (the validator decides).
+    """Declares parameters on ``node`` and routes set requests through the schema's checks,
+    then ``validate``, then ``apply``.
+
+    Every proposed value of a schema parameter (:meth:`declare_schema`) is checked on its
+    own first (:meth:`Param.check`: type, finiteness, range, length, choices); ``validate``
+    then gets the whole request for the node's rules that tie several parameters together
+    (a target within the travel limits). Names outside the schema (rclpy's own, a node's
+    hand-made declarations) go to ``validate`` alone.
 
     Example::
 
         self.params = LiveParameters(self, validate=self._validate, apply=self._apply)
-        self.params.declare("max_force", 50.0, float_descriptor("force limit", "N", 0, 500))
+        self.params.declare_schema(SCHEMA)
     """
 
     def __init__(self, node: Node, validate: Validator, apply: Applier) -> None:
         self._node = node
         self._validate = validate
         self._apply = apply
+        self._schema: dict[str, Param] = {}
         node.add_on_set_parameters_callback(self._on_set)
         node.add_post_set_parameters_callback(self._post_set)
+
+    def declare_schema(self, schema: Sequence[Param]) -> None:
+        """Declare every parameter of ``schema`` in its order, each with its
+        :func:`descriptor` and its default (a start value overrides it, see
+        :meth:`declare`)."""
+        self._schema.update(by_name(schema))
+        for p in schema:
+            self.declare(p.name, ros_value(p), descriptor(p))
 
     def declare(self, name: str, default: object, descriptor: ParameterDescriptor) -> object:
         """Declare one parameter (a value from ``--params-file`` or ``-p`` overrides the
@@ -156,7 +197,7 @@ class LiveParameters:
 
     def _reason(self, proposed: dict[str, object]) -> str:
         try:
-            return self._validate(proposed)
+            return check_values(self._schema, proposed) or self._validate(proposed)
         except Exception as e:  # a validator bug must not crash the node: reject instead
             return f"internal validation error: {e}"
 

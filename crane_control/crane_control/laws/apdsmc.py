@@ -6,7 +6,7 @@ import math
 from typing import NamedTuple
 
 from crane_control.laws.base import GainSpec
-from crane_control.laws.common import TRANSFER_TAU, CachedLaw, check_option
+from crane_control.laws.common import TRANSFER_TAU, CachedLaw
 
 
 class APDSMCRecord(NamedTuple):
@@ -39,7 +39,7 @@ def constants(gains, plant) -> tuple:
         lim2,
         lim3,
         plant.friction_epsilon,  # decision 5
-        gains["use_sign"] == 1.0,
+        bool(gains["use_sign"]),  # a bool in the tuple: numba compiles the branch on it
         plant.cable_length / plant.gravity,
         1.0 / plant.gravity,
     )
@@ -138,9 +138,8 @@ class APDSMCLaw(CachedLaw):
        ``int(theta) = -(l theta_dot + x_dot)/g`` (nominal l, g; 0 from rest, as in the
        paper), so the trolley goes to p_d from any start, not to p_d plus
        ``gamma (l theta_dot(0) + x_dot(0))/g`` (16 cm for x_dot(0) = 0.2 m/s).
-    4. **tanh or sign.** tanh(s) of (19) by default; ``use_sign = 1`` selects sign(s) of
-       (17) for the chattering comparison (sign(0) = 0). GainSpec holds floats only, so the
-       option is a float that must be exactly 0.0 or 1.0.
+    4. **tanh or sign.** tanh(s) of (19) by default; ``use_sign = true`` (a boolean
+       parameter) selects sign(s) of (17) for the chattering comparison (sign(0) = 0).
     5. **epsilon** in omega_2 is the controller's nominal ``plant.friction_epsilon``.
     6. **sigma** is the diagonal of the 3x3 update gain matrix (a 3-vector, each > 0);
        (18) uses its inverse. With sigma = 20 the adaptation is slow (rate 0.05).
@@ -193,28 +192,10 @@ class APDSMCLaw(CachedLaw):
             1e6,
             strict_lo=True,
         ),
-        GainSpec(
-            "use_sign",
-            0.0,
-            "0/1",
-            "0: tanh(s) of eq. (19); 1: sign(s) of eq. (17)",
-            0.0,
-            1.0,
-        ),
+        GainSpec("use_sign", False, "", "false: tanh(s) of eq. (19); true: sign(s) of eq. (17)"),
         TRANSFER_TAU,
     )
     Record = APDSMCRecord
-
-    @classmethod
-    def validate(cls, gains):
-        reason = super().validate(gains)
-        if reason:
-            return reason
-        if "use_sign" in gains:
-            return check_option(
-                "use_sign", gains["use_sign"], "0 = tanh(s), eq. (19); 1 = sign(s), eq. (17)"
-            )
-        return ""
 
     constants = staticmethod(constants)
     start = staticmethod(start)

@@ -1,73 +1,32 @@
-"""The small interface every control law implements, and the gain schema.
+"""The small interface every control law implements, and its gains' schema.
 
 A law is a plain object: ``reset`` it to a state and a target, then call ``update`` once
 per control step with the measured state and the step ``dt`` [s]; it returns the force
 [N] and keeps its internal record (``labels`` / ``record()``) for logging. No rclpy here:
-the controller node maps each :class:`GainSpec` to a ROS parameter ``<law>.<name>``.
+the controller node declares each gain (:data:`GainSpec`, a schema
+:class:`~crane_msgs_py.schema.Param`) as a ROS parameter ``<law>.<name>``.
 """
 
 from __future__ import annotations
 
-import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
-from dataclasses import dataclass
 from typing import ClassVar
 
+from crane_msgs_py.schema import Param
 from crane_sim.model import CraneParams, PlantState
 
-GainValue = float | tuple[float, ...]
+GainValue = float | bool | tuple[float, ...]
 
+GainSpec = Param
+"""One tunable gain or option of a law: a :class:`crane_msgs_py.schema.Param`, named
+without the law's prefix (``k_p``; the node declares it as ``<law>.k_p``).
 
-@dataclass(frozen=True, slots=True)
-class GainSpec:
-    """One tunable gain of a law: the schema the node turns into a ROS parameter.
-
-    ``default`` is a float, or a tuple of floats for vector gains (``sigma``); ``lo`` and
-    ``hi`` bound every element (inclusive) and become the parameter's
-    ``floating_point_range``. ``strict_lo`` excludes ``lo`` itself (a gain that must be
-    > 0 rather than >= 0).
-    """
-
-    name: str
-    default: GainValue
-    unit: str
-    description: str
-    lo: float
-    hi: float
-    strict_lo: bool = False
-    read_only: bool = False
-
-    @property
-    def length(self) -> int:
-        """0 for a scalar gain, else the number of elements."""
-        return len(self.default) if isinstance(self.default, tuple) else 0
-
-    def check(self, value: object) -> str:
-        """Reason ``value`` is unacceptable for this gain, or ""."""
-        vals: tuple[object, ...]
-        if self.length:
-            if not isinstance(value, (list, tuple)):
-                return f"{self.name} must be a list of {self.length} numbers [{self.unit}]"
-            if len(value) != self.length:
-                return (
-                    f"{self.name} must have {self.length} elements [{self.unit}], got {len(value)}"
-                )
-            vals = tuple(value)
-        else:
-            vals = (value,)
-        for v in vals:
-            if isinstance(v, bool) or not isinstance(v, (int, float)):
-                return f"{self.name} must be a number [{self.unit}], got {v!r}"
-            if not math.isfinite(v):
-                return f"{self.name} must be finite [{self.unit}], got {v!r}"
-            if v < self.lo or (self.strict_lo and v == self.lo) or v > self.hi:
-                op = ">" if self.strict_lo else ">="
-                return (
-                    f"{self.name} must be {op} {self.lo:g} and <= {self.hi:g} {self.unit}, "
-                    f"got {v!r}"
-                )
-        return ""
+``GainSpec(name, default, unit, description, lo, hi, strict_lo=False)``: the default is a
+float (a double parameter), a tuple of floats for a vector gain (``sigma``, a double array
+of that length; ``lo`` and ``hi`` bound every element) or a bool for an option
+(``use_sign``: a ROS boolean, no range).
+"""
 
 
 class ControlLaw(ABC):
@@ -126,9 +85,7 @@ class ControlLaw(ABC):
         if reason:
             raise ValueError(reason)
         for k, v in gains.items():
-            self.gains[k] = (
-                tuple(float(e) for e in v) if isinstance(v, (list, tuple)) else float(v)
-            )
+            self.gains[k] = self.gain_spec(k).coerce(v)  # type: ignore[union-attr]
         self._gains_changed()
 
     def _gains_changed(self) -> None:

@@ -46,16 +46,6 @@ TRANSFER_TAU = GainSpec(
 _BIAS_NEGLIGIBLE = 1e-9  # [N] a bias below this is dropped (saves the exp per step)
 
 
-def check_option(name: str, value: object, meaning: str) -> str:
-    """Reason a 0/1 option has another value, or "". GainSpec is float-only, so options
-    are floats that must be exactly 0.0 or 1.0 (``meaning`` explains both)."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        return f"{name} must be 0.0 or 1.0 ({meaning}), got {value!r}"
-    if value not in (0.0, 1.0):
-        return f"{name} must be 0.0 or 1.0 ({meaning}), got {value!r}"
-    return ""
-
-
 class CachedLaw(ControlLaw):
     """A law written as three plain functions, run with its gains and nominal plant.
 

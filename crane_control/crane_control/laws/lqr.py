@@ -7,7 +7,7 @@ from typing import NamedTuple
 import numpy as np
 
 from crane_control.laws.base import GainSpec
-from crane_control.laws.common import TRANSFER_TAU, CachedLaw, check_option
+from crane_control.laws.common import TRANSFER_TAU, CachedLaw
 from crane_sim.model import CraneParams, friction_rx
 
 
@@ -90,7 +90,7 @@ class LQRRecord(NamedTuple):
 def constants(gains, plant) -> tuple:
     """(k1, k2, k3, k4, f0rx, epsilon, k_rx): the gains in use (decision 2) and the
     nominal friction of eq. (3)."""
-    if gains["synthesize"] == 1.0:
+    if gains["synthesize"]:
         q = [gains["q_x"], gains["q_xdot"], gains["q_theta"], gains["q_thetadot"]]
         try:
             k = lqr_gains(plant, q, gains["r"])
@@ -137,7 +137,7 @@ class LQRLaw(CachedLaw):
        k4 = -5.4 N s/rad; those are the stabilising signs (push the trolley towards the
        side the payload swings to), and the ones an LQR design returns. Table I is kept;
        k3, k4 may take either sign.
-    2. **Gain synthesis** (ours): ``synthesize = 1`` replaces k1..k4 by the LQR gains of
+    2. **Gain synthesis** (ours): ``synthesize = true`` replaces k1..k4 by the LQR gains of
        the linearised nominal model (:func:`lqr_gains`, the continuous Riccati equation)
        with ``Q = diag(q_x, q_xdot, q_theta, q_thetadot)`` and ``R = r``; recomputed
        whenever a gain or the nominal plant changes (never per step). ``q_x >= 1e-6`` and
@@ -146,7 +146,7 @@ class LQRLaw(CachedLaw):
        defeat the solver, and then the synthesis raises ValueError
        ``lqr synthesis failed for these weights/plant (...): <why>``, which the node
        returns as the refusal of the set, the old gains kept.
-       The gains in use are :attr:`effective_gains`. With ``synthesize = 0`` the
+       The gains in use are :attr:`effective_gains`. With ``synthesize = false`` the
        q/r gains are ignored.
     3. **Stateless**: ``set_target`` only changes p_d (the force steps by
        ``k1 * (new - old)``); a law switch is a plain start plus the fading transfer bias
@@ -161,11 +161,9 @@ class LQRLaw(CachedLaw):
         GainSpec("k4", -5.4, "N s/rad", "swing rate gain, eq. (33)", -1e4, 1e4),
         GainSpec(
             "synthesize",
-            0.0,
-            "0/1",
-            "0: use k1..k4; 1: compute them by LQR from q_* and r (not in the paper)",
-            0.0,
-            1.0,
+            False,
+            "",
+            "false: use k1..k4; true: compute them by LQR from q_* and r (not in the paper)",
         ),
         GainSpec("q_x", 100.0, "1/m^2", "LQR weight on (x - p_d)^2", 1e-6, 1e8),
         GainSpec("q_xdot", 10.0, "s^2/m^2", "LQR weight on x_dot^2", 0.0, 1e8),
@@ -175,17 +173,6 @@ class LQRLaw(CachedLaw):
         TRANSFER_TAU,
     )
     Record = LQRRecord
-
-    @classmethod
-    def validate(cls, gains):
-        reason = super().validate(gains)
-        if reason:
-            return reason
-        if "synthesize" in gains:
-            return check_option(
-                "synthesize", gains["synthesize"], "0 = Table I gains k1..k4; 1 = LQR synthesis"
-            )
-        return ""
 
     constants = staticmethod(constants)
     start = staticmethod(start)

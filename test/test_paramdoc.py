@@ -1,0 +1,73 @@
+"""The docs' parameter tables are printed from the schemas (crane_control.paramdoc), and the
+table in docs/controller.md is exactly the controller's schema."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+from crane_control.controller_params import SCHEMA
+from crane_control.paramdoc import begin_marker, main, section, table, updated
+from crane_msgs_py.schema import markdown_table
+
+from helpers import ROOT
+
+
+def test_the_controller_table_in_the_docs_is_the_schemas():
+    text = (ROOT / "docs" / "controller.md").read_text()
+    assert section(text, "controller") == table("controller"), (
+        "docs/controller.md is stale: run python -m crane_control.paramdoc controller "
+        "--update docs/controller.md"
+    )
+
+
+def test_the_table_has_one_row_per_parameter_with_type_default_and_range():
+    rows = table("controller").splitlines()[2:]
+    assert [r.split("`")[1] for r in rows] == [p.name for p in SCHEMA]
+    by_name = {r.split("`")[1]: r for r in rows}
+    assert by_name["apdsmc.use_sign"].startswith(
+        "| `apdsmc.use_sign` | bool | false |  | true or false |"
+    )
+    assert by_name["apdsmc.k_p"].startswith("| `apdsmc.k_p` | double | 50 | N/m | (0, 10000] |")
+    assert by_name["apdsmc.sigma"].startswith(
+        "| `apdsmc.sigma` | double_array | [20, 20, 20] | 1 | (0, 1e+06] each |"
+    )
+    assert "\\|F\\|" in by_name["max_force"]  # a | in a description does not split the row
+
+
+def test_update_rewrites_only_the_marked_block(tmp_path):
+    begin = begin_marker("controller")
+    stale = f"# Title\n\nbefore\n{begin}\n| old |\n<!-- /paramdoc -->\nafter\n"
+    new = updated(stale, "controller")
+    assert new.startswith(f"# Title\n\nbefore\n{begin_marker('controller')}\n")
+    assert new.endswith("<!-- /paramdoc -->\nafter\n")
+    assert section(new, "controller") == markdown_table(SCHEMA)
+    f = tmp_path / "page.md"
+    f.write_text(stale)
+    assert main(["controller", "--update", str(f)]) == 0
+    assert f.read_text() == new
+
+
+def test_bad_input_is_one_error_line_and_exit_2(tmp_path, capsys):
+    assert main(["driverr"]) == 2
+    assert capsys.readouterr().err == "error: unknown node 'driverr': one of controller\n"
+    plain = tmp_path / "plain.md"
+    plain.write_text("no markers here\n")
+    assert main(["controller", "--update", str(plain)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {plain}: no '<!-- paramdoc controller") and err.count("\n") == 1
+    assert plain.read_text() == "no markers here\n"  # untouched
+    assert main(["controller", "--update", str(tmp_path / "missing.md")]) == 2
+    assert "No such file or directory" in capsys.readouterr().err
+    assert main([]) == 2
+
+
+def test_python_m_paramdoc_prints_the_table():
+    r = subprocess.run(
+        [sys.executable, "-m", "crane_control.paramdoc", "controller"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode == 0, r.stderr
+    assert r.stdout == table("controller")
