@@ -16,6 +16,7 @@ PURE_MODULES = [
     "crane_msgs_py.paramnames",
     "crane_msgs_py.cdr",
     "crane_msgs_py.controller_state",
+    "crane_msgs_py.schema",
     "crane_sim.model",
     "crane_sim.pacing",
     "crane_sim.plant",
@@ -62,6 +63,7 @@ PURE_MODULES = [
     "crane_control.tools.soak",
     "crane_control.tools.failsafe",
     "crane_control.tools.failsafe_rig",
+    "crane_control.paramdoc",
 ]
 FORBIDDEN = ("rclpy", "sensor_msgs", "std_msgs", "rcl_interfaces", "diagnostic_msgs")
 

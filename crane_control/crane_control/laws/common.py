@@ -14,17 +14,7 @@ from typing import ClassVar
 from crane_control.laws.base import TRANSFER_TAU, ControlLaw, GainValue
 from crane_sim.model import REST, CraneParams, PlantState
 
-__all__ = ["TRANSFER_TAU", "CachedLaw", "check_option"]
-
-
-def check_option(name: str, value: object, meaning: str) -> str:
-    """Reason a 0/1 option has another value, or "". GainSpec is float-only, so options
-    are floats that must be exactly 0.0 or 1.0 (``meaning`` explains both)."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        return f"{name} must be 0.0 or 1.0 ({meaning}), got {value!r}"
-    if value not in (0.0, 1.0):
-        return f"{name} must be 0.0 or 1.0 ({meaning}), got {value!r}"
-    return ""
+__all__ = ["TRANSFER_TAU", "CachedLaw"]
 
 
 class CachedLaw(ControlLaw):
