@@ -18,7 +18,7 @@ import sys
 import time
 from collections.abc import Mapping, Sequence
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -26,6 +26,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
 from std_srvs.srv import Trigger
 
+from crane_control.controller_diagnostics import controller_status
 from crane_control.controller_params import (
     DEFAULT_LAW,
     NODE_NAME,
@@ -39,6 +40,7 @@ from crane_control.controller_params import (
 from crane_control.laws import LAW_IDS, LAWS
 from crane_control.laws.base import ControlLaw
 from crane_control.loop import ControlLoop, record_labels
+from crane_control.stale_watchdog import StaleWatchdog
 from crane_msgs_py.controller_state import (
     CONTROLLER_STATE_HEADER,
     RecordEncoder,
@@ -89,74 +91,6 @@ def make_law(cls: type[ControlLaw], values: Mapping[str, object]) -> ControlLaw:
     return law
 
 
-# --- stale input ------------------------------------------------------------------------
-
-
-class StaleWatchdog:
-    """Calls ``on_stale(age)`` once when ``feed`` has not been called for ``timeout`` [s].
-
-    A one-shot rclpy timer on the steady clock. Re-arming it on every sample would wake the
-    executor's timer thread each time (measured: ~3 % of a core at 1 kHz), so ``feed`` re-arms
-    it only when its deadline is less than ``timeout / 2`` away (about ``2 / timeout`` times a
-    second while samples flow). When the timer then fires before ``timeout`` has passed since
-    the last sample, it re-arms itself for exactly the rest, so the report still comes
-    ``timeout`` after the last sample, never earlier. After a report the timer stays off
-    until the next ``feed``.
-    """
-
-    MIN_REARM_NS = 100_000  # [ns] shortest re-arm: no busy timer for a nearly-due deadline
-
-    def __init__(self, node: Node, timeout: float, on_stale, clock: Clock) -> None:
-        self._on_stale = on_stale
-        self._timer = node.create_timer(timeout, self._fire, clock=clock, autostart=False)
-        self._period_ns = self._timer.timer_period_ns
-        self.last: float | None = None  # [s] time.monotonic() of the last feed
-        self.stale = False
-        self._armed_at = -math.inf  # [s] deadline - timeout of the armed timer
-        self.set_timeout(timeout)
-
-    def set_timeout(self, timeout: float) -> None:
-        self.timeout = float(timeout)  # [s]
-        self._full_ns = round(self.timeout * _NS_PER_S)
-        self._half = 0.5 * self.timeout
-        if self.last is not None and not self.stale:
-            self._arm(time.monotonic(), self._full_ns)
-
-    @property
-    def period_ns(self) -> int:
-        """The full timeout as the timer holds it [ns]."""
-        return self._full_ns
-
-    def feed(self, now: float) -> None:
-        """A sample arrived at ``now`` [s, time.monotonic()] (the hot path: cheap)."""
-        self.last = now
-        if now - self._armed_at > self._half:
-            self._arm(now, self._full_ns)
-
-    def _arm(self, now: float, period_ns: int) -> None:
-        t = self._timer
-        if period_ns != self._period_ns:
-            t.timer_period_ns = period_ns
-            self._period_ns = period_ns
-        t.reset()
-        self._armed_at = now - (self._full_ns - period_ns) * 1e-9
-
-    def _fire(self) -> None:
-        if self.last is None or self.stale:
-            self._timer.cancel()
-            return
-        now = time.monotonic()
-        age = now - self.last
-        rest_ns = self._full_ns - round(age * _NS_PER_S)
-        if rest_ns > 0:  # a sample came after the timer was armed: wait for the rest
-            self._arm(now, max(rest_ns, self.MIN_REARM_NS))
-            return
-        self._timer.cancel()
-        self.stale = True
-        self._armed_at = -math.inf  # the next feed re-arms at once
-        self._on_stale(age)
-
-
 # --- the node ------------------------------------------------------------------------------
 
 
@@ -192,10 +126,10 @@ class ControllerNode(Node):
         self.last_invalid_reason = ""
         self.stale_episodes = 0
         self.record_errors = 0
-        self._invalid_run = False
+        self.invalid_run = False
         self._seq = 0
         self._last_urgent = -math.inf
-        self._diag_prev = (time.monotonic(), 0, {})
+        self.diag_window = (time.monotonic(), 0, {})
 
         self.params = LiveParameters(self, validate=self._validate, apply=self._apply)
         self._declare(default_law)
@@ -317,8 +251,8 @@ class ControllerNode(Node):
         if state is None:
             self._on_invalid(reason)
             return
-        if self._invalid_run:
-            self._invalid_run = False
+        if self.invalid_run:
+            self.invalid_run = False
             self._log.info(
                 "joint_states valid again; controlling", throttle_duration_sec=LOG_THROTTLE
             )
@@ -373,8 +307,8 @@ class ControllerNode(Node):
             fm = self._force_msg
             fm.data = 0.0
             self._force_pub.publish(fm)
-        if not self._invalid_run:
-            self._invalid_run = True
+        if not self.invalid_run:
+            self.invalid_run = True
             self.invalid_episodes += 1
             self._log.warning(
                 f"invalid joint_states sample: {reason}; "
@@ -437,86 +371,15 @@ class ControllerNode(Node):
             self._last_urgent = now
             self._publish_diagnostics(regular=False)
 
+    @property
+    def law_name(self) -> str:
+        """The name of the law in use."""
+        return self._law.name
+
     def diagnostics_status(self, regular: bool = True) -> DiagnosticStatus:
         """The controller's DiagnosticStatus now. ``regular`` closes the rate window (the
         ~1 Hz message); an extra message for an episode leaves it open."""
-        now = time.monotonic()
-        c = self.loop.counters
-        counts = {
-            "invalid_samples": self.invalid_samples,
-            "dropped_samples": c.dropped,
-            "saturation_episodes": c.saturation_episodes,
-            "nonfinite_forces": c.nonfinite_forces,
-            "clock_resets": c.clock_resets,
-            "record_errors": self.record_errors,
-        }
-        t_prev, steps_prev, counts_prev = self._diag_prev
-        window = now - t_prev
-        rate = (c.steps - steps_prev) / window if window > 0 else 0.0
-        new = {k: v - counts_prev.get(k, 0) for k, v in counts.items()}
-        if regular:
-            self._diag_prev = (now, c.steps, counts)
-            if new["clock_resets"] > 0:
-                self._log.warning(
-                    f"joint_states time base restarted {new['clock_resets']} time(s): "
-                    f"after {self.loop.resync_after} consecutive old stamps the loop "
-                    "accepted the new stamps and started a new move"
-                )
-
-        problems: list[str] = []
-        level = DiagnosticStatus.OK
-        if not self.samples:
-            problems.append(f"waiting for {JOINT_STATES}")
-        elif self.watchdog.stale:
-            problems.append(f"stale input: no {JOINT_STATES} for {now - self.watchdog.last:.3f} s")
-        if self._invalid_run or new["invalid_samples"]:
-            problems.append(f"invalid samples: {self.last_invalid_reason}")
-        if new["dropped_samples"]:
-            problems.append(f"{new['dropped_samples']} samples dropped (stamps)")
-        if new["saturation_episodes"] or self.loop.saturating:
-            problems.append(f"force saturated at +-{self.loop.max_force:g} N")
-        if problems:
-            level = DiagnosticStatus.WARN
-        if new["nonfinite_forces"] or new["record_errors"]:
-            level = DiagnosticStatus.ERROR
-            problems.insert(0, "law output not finite: commanded 0 N")
-        st = DiagnosticStatus()
-        st.level = level
-        st.name = f"{self.get_name()}: control loop"
-        st.hardware_id = "crane"
-        st.message = "; ".join(problems) if problems else f"controlling ({self._law.name})"
-        kv = [
-            ("law", self._law.name),
-            ("target_position_m", f"{self.loop.target:g}"),
-            ("max_force_n", f"{self.loop.max_force:g}"),
-            ("control_rate_hz", f"{rate:.1f}"),
-            ("samples", self.samples),
-            ("commands", c.steps),
-            ("invalid_samples", self.invalid_samples),
-            ("invalid_episodes", self.invalid_episodes),
-            ("last_invalid_reason", self.last_invalid_reason),
-            ("dropped_zero_stamps", c.zero_stamps),
-            ("dropped_duplicate_stamps", c.duplicate_stamps),
-            ("dropped_old_stamps", c.old_stamps),
-            ("clock_resets", c.clock_resets),
-            ("gaps_not_integrated", c.gaps),
-            ("stale_input", self.watchdog.stale),
-            ("stale_episodes", self.stale_episodes),
-            (
-                "last_sample_age_s",
-                f"{now - self.watchdog.last:.3f}" if self.watchdog.last is not None else "never",
-            ),
-            ("saturated_steps", c.saturated_steps),
-            ("saturation_episodes", c.saturation_episodes),
-            ("nonfinite_forces", c.nonfinite_forces),
-            ("nonfinite_episodes", c.nonfinite_episodes),
-            ("law_errors", c.law_errors),
-            ("last_law_error", self.loop.last_error),
-            ("record_errors", self.record_errors),
-            ("moves_started", c.restarts),
-        ]
-        st.values = [KeyValue(key=k, value=str(v)) for k, v in kv]
-        return st
+        return controller_status(self, regular)
 
     def _publish_diagnostics(self, regular: bool = True) -> None:
         msg = DiagnosticArray()
