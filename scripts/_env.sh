@@ -5,7 +5,7 @@ export CRANE_ROOT
 # Hard rule: DDS discovery never leaves this machine.
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 # ROS_DOMAIN_ID: the Python scripts that start nodes lock a free one when it is not set
-# (crane_msgs_py.domain), the test session too (test/conftest.py).
+# (crane_msgs_py.runtime.domain), the test session too (test/conftest.py).
 export PYTHONUNBUFFERED=1
 export MPLBACKEND=Agg
 

@@ -63,8 +63,8 @@ from crane_control.tools.bench import (
 from crane_control.tools.procs import Proc, executable, json_line, stop_all, wait_for
 from crane_control.tools.procstat import CpuWindow
 from crane_control.tools.runs import csv_rows
-from crane_msgs_py.domain import hold_domain_or_exit
-from crane_msgs_py.realtime import check_priority
+from crane_msgs_py.runtime.domain import hold_domain_or_exit
+from crane_msgs_py.runtime.realtime import check_priority
 
 ROOT = Path(__file__).resolve().parents[1]
 INSTALL = ROOT / "install"
@@ -107,7 +107,7 @@ class TargetMover:
         from rclpy.context import Context
         from rclpy.parameter_client import AsyncParameterClient
 
-        from crane_msgs_py.runtime import make_executor
+        from crane_msgs_py.runtime.executor import make_executor
 
         self._ctx = Context()
         rclpy.init(context=self._ctx)

@@ -5,14 +5,14 @@ law and no logging: what rclpy costs by itself on this machine. ``scripts/bench`
 and compares the suite to it.
 
 - ``ping`` plays the plant: paced exactly like the simulator's realtime mode (the
-  :func:`crane_msgs_py.runtime.run_nodes` loop calls the simulator's
+  :func:`crane_msgs_py.runtime.executor.run_nodes` loop calls the simulator's
   :class:`crane_sim.pacing.RealtimePacer` on a :class:`crane_sim.pacing.SampleClock`),
   one ``JointState`` per step built by the simulator's ``JointStateWriter`` on
   ``CONTROL_QOS``; it times the answers with the simulator's own
   :class:`crane_sim.pacing.AnswerTiming`, so the figures mean exactly what the suite's do.
 - ``echo`` plays the controller: every ``JointState`` (deserialised by rclpy, as the
   controller's is) is answered with one ``Float64``.
-- Both run through :func:`crane_msgs_py.runtime.run_nodes` (EventsExecutor, the suite's
+- Both run through :func:`crane_msgs_py.runtime.executor.run_nodes` (EventsExecutor, the suite's
   spin loop and signal handling). ``inprocess`` runs both nodes on one executor.
 
 ``ping`` prints ``FLOOR_START`` when both directions are matched and it starts
@@ -40,7 +40,7 @@ from std_msgs.msg import Float64
 from crane_msgs_py import topics
 from crane_msgs_py.convert import JointStateWriter
 from crane_msgs_py.qos import CONTROL_QOS
-from crane_msgs_py.runtime import PolledSubscription, run_nodes
+from crane_msgs_py.runtime.executor import PolledSubscription, run_nodes
 from crane_sim.pacing import (
     CATCH_UP_STEPS_PER_TICK,
     EVENT_LATENCY_S,

@@ -113,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     trajs, rows = run_all(laws, cases, args.duration, args.dt, PARAMS)
     diff = None
     if args.ros:
-        from crane_msgs_py.domain import hold_domain_or_exit
+        from crane_msgs_py.runtime.domain import hold_domain_or_exit
 
         hold_domain_or_exit("scripts/compare")
         pure_trajs, pure_rows = trajs, rows

@@ -6,7 +6,7 @@ would start, waits ``--duration`` seconds, stops them with SIGINT (as ``ros2 lau
 does), then writes metrics.json and plot.png beside the logger's files.
 
 Before anything starts it checks its input (``--params`` files, ``--out``), holds its ROS
-domain (:mod:`crane_msgs_py.domain`) and refuses a domain where another run's nodes are
+domain (:mod:`crane_msgs_py.runtime.domain`) and refuses a domain where another run's nodes are
 already on the graph; a start that fails removes what it created. Exit statuses: --help.
 """
 
@@ -34,7 +34,7 @@ from crane_control.tools.runs import (
     progress,
     remove_created,
 )
-from crane_msgs_py.domain import hold_domain_or_exit
+from crane_msgs_py.runtime.domain import hold_domain_or_exit
 
 ROOT = Path(__file__).resolve().parents[1]
 INSTALL = ROOT / "install"

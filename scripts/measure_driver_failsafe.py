@@ -38,8 +38,8 @@ from crane_control.tools.failsafe import (
     read_pauses,
 )
 from crane_control.tools.failsafe_rig import Board, Operator
-from crane_msgs_py.childproc import die_with_parent
-from crane_msgs_py.domain import hold_domain_or_exit
+from crane_msgs_py.runtime.childproc import die_with_parent
+from crane_msgs_py.runtime.domain import hold_domain_or_exit
 
 ROOT = Path(__file__).resolve().parents[1]
 INSTALL = ROOT / "install"
@@ -69,7 +69,7 @@ def run_publisher(force: float) -> int:
     from std_msgs.msg import Float64
 
     from crane_msgs_py.qos import CONTROL_QOS
-    from crane_msgs_py.runtime import run_nodes
+    from crane_msgs_py.runtime.executor import run_nodes
     from crane_msgs_py.topics import FORCE_COMMAND, JOINT_STATES
 
     class Publisher(Node):
@@ -99,7 +99,7 @@ def run_probe(path: str, priority: int, cpu: int) -> int:
     late was not kept waiting by other threads, so what it records are the pauses of that
     virtual CPU itself, when the host ran something else: no thread on it ran then. One
     probe per CPU, because the host pauses each virtual CPU on its own."""
-    from crane_msgs_py.realtime import request_fifo
+    from crane_msgs_py.runtime.realtime import request_fifo
 
     os.sched_setaffinity(0, {cpu})
     request_fifo(priority)
@@ -152,7 +152,7 @@ def injecting():
     """Stamp and inject without being preempted: a normal-priority thread could be kept
     from the ``kill`` for milliseconds after taking the time by the very real-time
     processes under test, which would count against them. Normal scheduling again after."""
-    from crane_msgs_py.realtime import request_fifo
+    from crane_msgs_py.runtime.realtime import request_fifo
 
     policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
     request_fifo(INJECT_PRIORITY)  # refused: as before, at normal priority

@@ -51,7 +51,7 @@ from crane_control.tools.soak import (
     rounded,
     spread,
 )
-from crane_msgs_py.domain import hold_domain_or_exit
+from crane_msgs_py.runtime.domain import hold_domain_or_exit
 
 ROOT = Path(__file__).resolve().parents[1]
 INSTALL = ROOT / "install"

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from crane_msgs_py.domain import HELD_ENV, TEST_DOMAINS, DomainError, claim_free_domain
+from crane_msgs_py.runtime.domain import HELD_ENV, TEST_DOMAINS, DomainError, claim_free_domain
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 if "CRANE_TEST_DOMAIN_ID" in os.environ:

@@ -10,7 +10,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from crane_msgs_py.childproc import die_with_parent
+from crane_msgs_py.runtime.childproc import die_with_parent
 
 ROOT = Path(__file__).resolve().parents[1]
 INSTALL = ROOT / "install"
@@ -32,7 +32,7 @@ def executable(package: str, name: str) -> Path:
 
 class NodeProcess:
     """A node executable run as a child process; always stopped by its fixture, and
-    killed by the kernel if this process dies first (:mod:`crane_msgs_py.childproc`; make
+    killed by the kernel if this process dies first (:mod:`crane_msgs_py.runtime.childproc`; make
     it from the test's own thread, which outlives it).
 
     Output goes to a log file (never a pipe that could fill up and block the node).

@@ -1,4 +1,4 @@
-"""crane_msgs_py.childproc: what a test or a script starts dies with it, even after a crash.
+"""crane_msgs_py.runtime.childproc: what a test or a script starts dies with it, crash or not.
 
 Each test starts a stand-in parent (a small Python program, or a real script) as a child
 of this process, waits until the parent has started its node (and the node's interpreter
@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from crane_msgs_py.childproc import die_with_parent
+from crane_msgs_py.runtime.childproc import die_with_parent
 
 from helpers import ROOT, executable
 
@@ -147,7 +147,7 @@ def _start_parent(argv: list[str], log: Path) -> subprocess.Popen:
 def test_a_child_started_with_die_with_parent_is_killed_when_its_parent_is_killed(tmp_path):
     code = (
         "import subprocess, time\n"
-        "from crane_msgs_py.childproc import die_with_parent\n"
+        "from crane_msgs_py.runtime.childproc import die_with_parent\n"
         "subprocess.Popen(['sleep', '600'], preexec_fn=die_with_parent)\n"
         "time.sleep(600)\n"
     )

@@ -12,7 +12,7 @@ import pytest
 from crane_control.laws import LAWS
 from crane_control.scenarios import CASES, load_case, table1_gains
 from crane_control.tools.compare import default_out, parse_selection
-from crane_msgs_py.childproc import die_with_parent
+from crane_msgs_py.runtime.childproc import die_with_parent
 from crane_sim.model import CraneParams
 
 from helpers import ROOT, load_script

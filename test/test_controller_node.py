@@ -40,10 +40,10 @@ from crane_msgs_py.controller_state import (
     record_dict,
 )
 from crane_msgs_py.convert import nanoseconds_to_stamp
-from crane_msgs_py.paramnames import RCLPY_PARAMETERS
-from crane_msgs_py.params import declared, descriptor, ros_value, value_of
 from crane_msgs_py.qos import CONTROL_QOS, DIAGNOSTICS_QOS
-from crane_msgs_py.runtime import StartupError, make_executor
+from crane_msgs_py.runtime.executor import StartupError, make_executor
+from crane_msgs_py.runtime.paramnames import RCLPY_PARAMETERS
+from crane_msgs_py.runtime.params import declared, descriptor, ros_value, value_of
 from crane_msgs_py.topics import (
     CONTROLLER_STATE,
     DIAGNOSTICS,
@@ -477,7 +477,7 @@ def test_a_target_off_the_rail_is_refused_and_rail_and_target_move_together(make
 
 
 def test_an_undeclared_start_parameter_is_refused_naming_the_closest(ros_context):
-    from crane_msgs_py.runtime import StartupError
+    from crane_msgs_py.runtime.executor import StartupError
 
     with pytest.raises(StartupError) as e:
         ControllerNode(context=ros_context, parameter_overrides=[double("apdsmc.k_pp", 40.0)])

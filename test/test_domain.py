@@ -1,4 +1,4 @@
-"""Which ROS domain a run uses (crane_msgs_py.domain): free ones, held for the run's life.
+"""Which ROS domain a run uses (crane_msgs_py.runtime.domain): free ones, held for the run's life.
 
 Pure: lock files in a temporary folder, other holders are child processes; no ROS.
 """
@@ -11,7 +11,7 @@ import sys
 
 import pytest
 
-from crane_msgs_py import domain as dom
+from crane_msgs_py.runtime import domain as dom
 
 from helpers import ROOT
 
@@ -29,7 +29,7 @@ def locks(tmp_path, monkeypatch):
 def hold_in_child(lock_dir, *domains: int) -> subprocess.Popen:
     """A child process that holds ``domains`` until its stdin closes."""
     code = (
-        "import sys; from crane_msgs_py import domain as d; d.LOCK_DIR = sys.argv[1]; "
+        "import sys; from crane_msgs_py.runtime import domain as d; d.LOCK_DIR = sys.argv[1]; "
         "ok = [d.try_lock(int(x)) for x in sys.argv[2:]]; print(all(ok), flush=True); "
         "sys.stdin.read()"
     )
@@ -90,7 +90,7 @@ def test_an_unset_domain_becomes_a_free_held_one(locks):
         [
             sys.executable,
             "-c",
-            "import sys; from crane_msgs_py import domain as m; "
+            "import sys; from crane_msgs_py.runtime import domain as m; "
             "m.LOCK_DIR = sys.argv[1]; print(m.try_lock(int(sys.argv[2])))",
             str(locks),
             str(d),

@@ -124,7 +124,7 @@ class Harness:
         from std_srvs.srv import Trigger
 
         from crane_msgs_py.qos import CONTROL_QOS, DIAGNOSTICS_QOS
-        from crane_msgs_py.runtime import BackgroundSpin
+        from crane_msgs_py.runtime.executor import BackgroundSpin
         from crane_msgs_py.topics import DIAGNOSTICS, FORCE_COMMAND, JOINT_STATES
 
         self._Float64, self._Trigger = Float64, Trigger

@@ -16,8 +16,8 @@ import pandas as pd
 import pytest
 
 from crane_control.metrics import METRIC_KEYS
-from crane_msgs_py.childproc import die_with_parent
-from crane_msgs_py.domain import HELD_ENV, RUN_DOMAINS
+from crane_msgs_py.runtime.childproc import die_with_parent
+from crane_msgs_py.runtime.domain import HELD_ENV, RUN_DOMAINS
 
 from helpers import ROOT, spin_until
 
@@ -186,7 +186,7 @@ def test_a_run_refuses_a_domain_another_run_holds(tmp_path):
         [
             sys.executable,
             "-c",
-            "import sys; from crane_msgs_py import domain as d; "
+            "import sys; from crane_msgs_py.runtime import domain as d; "
             f"print(d.claim_free_domain(range({RUN_DOMAINS[0]}, {RUN_DOMAINS[-1] + 1})), "
             "flush=True); sys.stdin.read()",
         ],
@@ -220,7 +220,7 @@ def test_an_interrupted_run_exits_130_holds_its_domain_and_keeps_a_complete_log(
                 [
                     sys.executable,
                     "-c",
-                    f"from crane_msgs_py import domain as d; print(d.try_lock({d}))",
+                    f"from crane_msgs_py.runtime import domain as d; print(d.try_lock({d}))",
                 ],
                 capture_output=True,
                 text=True,

@@ -20,7 +20,7 @@ import pytest
 
 @pytest.mark.node
 def test_that_crashes_after_making_an_events_executor(ros_context):
-    from crane_msgs_py.runtime import make_executor
+    from crane_msgs_py.runtime.executor import make_executor
 
     make_executor("events", context=ros_context)
     ctypes.string_at(0)  # a segfault, as in a native library

@@ -8,7 +8,7 @@ import sys
 
 from crane_control.controller_params import SCHEMA
 from crane_control.paramdoc import begin_marker, main, section, table, updated
-from crane_msgs_py.schema import markdown_table
+from crane_msgs_py.runtime.schema import markdown_table
 
 from helpers import ROOT
 

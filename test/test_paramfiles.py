@@ -9,7 +9,7 @@ import sys
 import pytest
 
 from crane_control.paramfiles import WILDCARD, check_files, main, node_parameters
-from crane_msgs_py.paramnames import RCLPY_PARAMETERS, closest_name, unknown_parameter
+from crane_msgs_py.runtime.paramnames import RCLPY_PARAMETERS, closest_name, unknown_parameter
 
 from helpers import ROOT
 

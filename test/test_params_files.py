@@ -13,7 +13,7 @@ from crane_control.driver_config import DriverConfig
 from crane_control.laws import LAWS
 from crane_control.paramfiles import check_files
 from crane_control.scenarios import CASES, GAINS_FILE, TESTBED_FILE
-from crane_msgs_py.schema import by_name
+from crane_msgs_py.runtime.schema import by_name
 from crane_sim.model import PARAM_UNITS, CraneParams, case3_disturbance, validate_params
 from crane_sim.settings import validate_settings
 

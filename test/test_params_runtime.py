@@ -16,9 +16,9 @@ from crane_control.controller_node import ControllerNode
 from crane_control.driver_node import DriverNode
 from crane_control.logger_node import CraneLogger
 from crane_control.paramfiles import node_parameters
-from crane_msgs_py.paramnames import RCLPY_PARAMETERS
-from crane_msgs_py.params import declared, overrides, shared_start, unknown_overrides
-from crane_msgs_py.runtime import StartupError
+from crane_msgs_py.runtime.executor import StartupError
+from crane_msgs_py.runtime.paramnames import RCLPY_PARAMETERS
+from crane_msgs_py.runtime.params import declared, overrides, shared_start, unknown_overrides
 from crane_sim.sim_node import CraneSimNode
 
 pytestmark = [pytest.mark.node, pytest.mark.timeout(120)]

@@ -9,14 +9,14 @@ import pytest
 
 PURE_MODULES = [
     "crane_msgs_py",
-    "crane_msgs_py.domain",
+    "crane_msgs_py.runtime.domain",
     "crane_msgs_py.state",
     "crane_msgs_py.topics",
-    "crane_msgs_py.childproc",
-    "crane_msgs_py.paramnames",
+    "crane_msgs_py.runtime.childproc",
+    "crane_msgs_py.runtime.paramnames",
     "crane_msgs_py.cdr",
     "crane_msgs_py.controller_state",
-    "crane_msgs_py.schema",
+    "crane_msgs_py.runtime.schema",
     "crane_sim.model",
     "crane_sim.pacing",
     "crane_sim.plant",

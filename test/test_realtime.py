@@ -7,7 +7,7 @@ import threading
 
 import pytest
 
-from crane_msgs_py.realtime import (
+from crane_msgs_py.runtime.realtime import (
     check_priority,
     current_policy,
     request_fifo,
@@ -56,7 +56,7 @@ def test_a_whole_process_goes_under_sched_fifo_and_new_threads_inherit_it():
 
     code = """
 import os, threading
-from crane_msgs_py.realtime import request_fifo_for_process, current_policy
+from crane_msgs_py.runtime.realtime import request_fifo_for_process, current_policy
 threading.Thread(target=lambda: threading.Event().wait(2), daemon=True).start()
 granted, how = request_fifo_for_process(9)
 seen = []

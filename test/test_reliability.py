@@ -32,7 +32,7 @@ import pytest
 from crane_control.laws import APDSMCLaw
 from crane_control.loop import ControlLoop
 from crane_control.simulate import lockstep_stamp_ns, simulate
-from crane_msgs_py.childproc import die_with_parent
+from crane_msgs_py.runtime.childproc import die_with_parent
 from crane_sim.model import CraneParams, PlantState
 
 from helpers import ROOT, NodeProcess, executable
@@ -63,7 +63,7 @@ class Watcher:
         from crane_msgs_py.controller_state import RecordDecoder
         from crane_msgs_py.convert import JointStateWriter
         from crane_msgs_py.qos import CONTROL_QOS, DIAGNOSTICS_QOS, LOGGING_QOS
-        from crane_msgs_py.runtime import BackgroundSpin, make_executor
+        from crane_msgs_py.runtime.executor import BackgroundSpin, make_executor
         from crane_msgs_py.topics import (
             CONTROLLER_STATE,
             DIAGNOSTICS,

@@ -1,4 +1,4 @@
-"""crane_msgs_py.runtime: a polled subscription bypasses the executor; the loop lets
+"""crane_msgs_py.runtime.executor: a polled subscription bypasses the executor; the loop lets
 events wait when every node allows it and still runs them. No timing is judged here
 (scripts/bench measures it): only what arrives, in which order, and that it arrives."""
 
@@ -12,9 +12,14 @@ from rclpy.node import Node
 from std_msgs.msg import Float64
 
 from crane_control.tools.procstat import rss_kb
-from crane_msgs_py.childproc import die_with_parent
 from crane_msgs_py.qos import CONTROL_QOS
-from crane_msgs_py.runtime import DRAIN_IDLE_CALLS, PolledSubscription, drain, make_executor
+from crane_msgs_py.runtime.childproc import die_with_parent
+from crane_msgs_py.runtime.executor import (
+    DRAIN_IDLE_CALLS,
+    PolledSubscription,
+    drain,
+    make_executor,
+)
 
 pytestmark = [pytest.mark.node, pytest.mark.timeout(60)]
 
@@ -69,7 +74,7 @@ import sys
 from rclpy.node import Node
 from std_msgs.msg import Float64
 from crane_msgs_py.qos import CONTROL_QOS
-from crane_msgs_py.runtime import run_nodes
+from crane_msgs_py.runtime.executor import run_nodes
 
 class Patient(Node):
     event_latency_ns = 3_600 * 10**9  # after its first turn the loop never drains by itself
@@ -126,7 +131,7 @@ def test_events_let_wait_are_still_run_when_the_node_is_stopped(ros_context, tmp
 
 
 def test_a_background_spin_reports_a_failing_callback_and_goes_on_until_stopped(ros_context):
-    from crane_msgs_py.runtime import BackgroundSpin
+    from crane_msgs_py.runtime.executor import BackgroundSpin
 
     node = Node("background_spin_test", context=ros_context)
     calls: list[int] = []
@@ -159,7 +164,7 @@ def test_a_background_publisher_sends_every_message_in_order_and_counts_what_it_
 ):
     # The message object is reused between calls, as the driver's JointStateWriter does:
     # what leaves must be what it held at the call.
-    from crane_msgs_py.runtime import BackgroundPublisher
+    from crane_msgs_py.runtime.executor import BackgroundPublisher
 
     node = Node("background_publisher_test", context=ros_context)
     got: list[float] = []

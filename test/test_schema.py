@@ -1,4 +1,4 @@
-"""The parameter schema without ROS (crane_msgs_py.schema): types, the check's reasons, and
+"""The parameter schema without ROS (crane_msgs_py.runtime.schema): types, the check's reasons, and
 the controller's schema built from it (crane_control.controller_params)."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import pytest
 
 from crane_control.controller_params import PLANT, SCHEMA, SETTINGS, schema
 from crane_control.laws import LAWS
-from crane_msgs_py.schema import Param, by_name, check_values
+from crane_msgs_py.runtime.schema import Param, by_name, check_values
 from crane_sim.model import PARAM_RANGES, CraneParams
 
 GAIN = Param("k_p", 50.0, "N/m", "gain", 0.0, 1e4, strict_lo=True)

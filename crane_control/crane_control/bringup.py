@@ -4,7 +4,7 @@ The same three node classes the separate executables run (the logger
 :class:`crane_control.logger_node.CraneLogger`, the controller
 :class:`crane_control.controller_node.ControllerNode` with ``law`` defaulting to
 ``apdsmc``, the simulator :class:`crane_sim.sim_node.CraneSimNode`), created in that order
-by :func:`crane_msgs_py.runtime.run_nodes` on one events executor, with the same signal
+by :func:`crane_msgs_py.runtime.executor.run_nodes` on one events executor, with the same signal
 handling: SIGINT/SIGTERM stops all three within about 50 ms, each node's ``on_shutdown``
 runs while publishing still works, in reverse order (the simulator publishes its final
 0 N state, the controller its zero force, then the logger closes its run folder; in this
@@ -38,7 +38,7 @@ from collections.abc import Sequence
 
 from crane_control.controller_node import ControllerNode
 from crane_control.logger_node import CraneLogger
-from crane_msgs_py.runtime import run_nodes
+from crane_msgs_py.runtime.executor import run_nodes
 from crane_sim.sim_node import CraneSimNode
 
 

@@ -47,9 +47,9 @@ from crane_msgs_py.controller_state import (
     check_labels,
 )
 from crane_msgs_py.convert import crane_state_from_joint_state
-from crane_msgs_py.params import LiveParameters
 from crane_msgs_py.qos import CONTROL_QOS, DIAGNOSTICS_QOS, RECORD_QOS
-from crane_msgs_py.runtime import StartupError, run_nodes
+from crane_msgs_py.runtime.executor import StartupError, run_nodes
+from crane_msgs_py.runtime.params import LiveParameters
 from crane_msgs_py.topics import (
     CONTROLLER_STATE,
     DIAGNOSTICS,

@@ -1,6 +1,6 @@
 """The parameters of the controller node ``crane_controller`` and their validation (pure).
 
-The node's whole schema is :func:`schema` (:class:`~crane_msgs_py.schema.Param` each): the
+The node's whole schema is :func:`schema` (:class:`~crane_msgs_py.runtime.schema.Param` each): the
 node (:mod:`crane_control.controller_node`) declares exactly it, the parameter-file checker
 (:mod:`crane_control.paramfiles`) checks files against it, and the table of
 ``docs/controller.md`` is printed from it (:mod:`crane_control.paramdoc`). Parameters:
@@ -29,7 +29,7 @@ from crane_control.driver_config import DriverConfig
 from crane_control.laws import LAWS
 from crane_control.laws.base import ControlLaw
 from crane_control.loop import DEFAULT_MAX_FORCE, DEFAULT_MAX_GAP, LOOP_SETTINGS
-from crane_msgs_py.schema import Param, Schema, by_name, check_values
+from crane_msgs_py.runtime.schema import Param, Schema, by_name, check_values
 from crane_sim.model import PARAM_RANGES, PARAM_UNITS, CraneParams
 
 NODE_NAME = "crane_controller"
@@ -254,7 +254,7 @@ def validate_set(
     """Reason a set of parameters, applied together to ``current``, is unacceptable, or "".
 
     Every proposed value is checked on its own against the schema (skipped when
-    ``each_checked``: the node's :class:`~crane_msgs_py.params.LiveParameters` has done it),
+    ``each_checked``: the node's ``LiveParameters`` has done it),
     then, when ``current`` is ``complete`` (the node has declared everything), the values
     together: the travel limits with the target when one of them changes, each touched
     law's full gain set, and, when the active law, its gains or the plant change, a trial

@@ -47,15 +47,15 @@ from crane_control.driver_config import (
 from crane_control.driver_core import DriverCore
 from crane_control.driver_faults import Mode
 from crane_msgs_py.convert import JointStateWriter
-from crane_msgs_py.params import (
+from crane_msgs_py.qos import CONTROL_QOS, DIAGNOSTICS_QOS
+from crane_msgs_py.runtime.executor import BackgroundPublisher, StartupError, main_for
+from crane_msgs_py.runtime.params import (
     LiveParameters,
     float_descriptor,
     int_descriptor,
     string_descriptor,
 )
-from crane_msgs_py.qos import CONTROL_QOS, DIAGNOSTICS_QOS
-from crane_msgs_py.realtime import MAX_PRIORITY, check_priority, request_fifo_for_process
-from crane_msgs_py.runtime import BackgroundPublisher, StartupError, main_for
+from crane_msgs_py.runtime.realtime import MAX_PRIORITY, check_priority, request_fifo_for_process
 from crane_msgs_py.topics import DIAGNOSTICS, FORCE_COMMAND, JOINT_STATES
 from crane_sim.testbed_link import Receiver, Sender
 from crane_sim.testbed_protocol import (

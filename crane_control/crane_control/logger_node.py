@@ -38,9 +38,9 @@ from crane_control.laws import LAW_NAMES
 from crane_msgs_py.cdr import joint_state_stamp
 from crane_msgs_py.controller_state import CONTROLLER_STATE_HEADER, RecordDecoder
 from crane_msgs_py.convert import stamp_to_seconds
-from crane_msgs_py.params import LiveParameters, float_descriptor, string_descriptor
 from crane_msgs_py.qos import DIAGNOSTICS_QOS, LOGGING_QOS, RECORD_QOS
-from crane_msgs_py.runtime import StartupError, run_nodes
+from crane_msgs_py.runtime.executor import StartupError, run_nodes
+from crane_msgs_py.runtime.params import LiveParameters, float_descriptor, string_descriptor
 from crane_msgs_py.topics import (
     CONTROLLER_STATE,
     DIAGNOSTICS,
@@ -58,7 +58,7 @@ SNAPSHOT_RETRY_S = 2.0
 
 EVENT_LATENCY_S = 0.02
 """How long the logger's messages and timers may wait before their callbacks run [s]
-(``event_latency_ns`` of :func:`crane_msgs_py.runtime.run_nodes`; at most
+(``event_latency_ns`` of :func:`crane_msgs_py.runtime.executor.run_nodes`; at most
 ``flush_period``). Nothing of the logger is urgent, and taking 2 x 20 records per wake-up
 instead of one each saves ~2000 wake-ups of its main thread a second; the queues hold 1 s
 (``LOGGING_QOS``, ``RECORD_QOS``). Measured in docs/performance.md."""
@@ -169,7 +169,7 @@ class CraneLogger(Node):
         self._fsync_period = float(p.get("fsync_period"))
         self.event_latency_ns = round(min(EVENT_LATENCY_S, float(p.get("flush_period"))) * 1e9)
         # Callbacks run so far: run_nodes drains the queued events one at a time until
-        # this stops moving (crane_msgs_py.runtime.drain).
+        # this stops moving (crane_msgs_py.runtime.executor.drain).
         self.events_handled = 0
         self._last_sync = time.monotonic()
         self._decoder = RecordDecoder()

@@ -16,7 +16,7 @@ import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from crane_msgs_py.schema import Schema, markdown_table
+from crane_msgs_py.runtime.schema import Schema, markdown_table
 
 
 def _controller() -> Schema:

@@ -4,7 +4,7 @@ rcl applies a ``--params-file`` section only to the node it names and rclpy keep
 for a name the node does not declare without a word, so a typo (``crane_controler:``,
 ``payload_mas:``, ``apdsmc.k_pp:``) would run with the defaults. The nodes refuse an
 unknown name of their own at start (``LiveParameters.refuse_unknown_overrides`` in
-:mod:`crane_msgs_py.params`); a misspelt node name reaches no node at all, so only a look
+:mod:`crane_msgs_py.runtime.params`); a misspelt node name reaches no node at all, so only a look
 at the files before the run finds it. That is :func:`check_files`::
 
     python -m crane_control.paramfiles params/testbed.yaml my.yaml   # exit 2 + one line each
@@ -33,8 +33,8 @@ from pathlib import Path
 import yaml
 
 from crane_control import controller_params, driver_config
-from crane_msgs_py.paramnames import RCLPY_PARAMETERS, suggestion, unknown_parameter
-from crane_msgs_py.schema import Param, by_name
+from crane_msgs_py.runtime.paramnames import RCLPY_PARAMETERS, suggestion, unknown_parameter
+from crane_msgs_py.runtime.schema import Param, by_name
 from crane_sim import settings
 
 LOGGER_PARAMETERS = frozenset(

@@ -47,7 +47,7 @@ import sys
 import time
 from pathlib import Path
 
-from crane_msgs_py.realtime import check_priority, request_fifo
+from crane_msgs_py.runtime.realtime import check_priority, request_fifo
 from crane_sim.fake_testbed_ports import PtyLink, UdpLink
 from crane_sim.model import CraneParams, PlantState
 from crane_sim.testbed_device import DeviceConfig, TestbedDevice

@@ -32,7 +32,7 @@ looked at this often [ns] (on time they are taken at each deadline)."""
 EVENT_LATENCY_S = 0.01
 """Realtime under the run_nodes loop: how long the simulator's other events (services,
 parameters, the diagnostics timer) may wait [s]; its commands do not go through the
-executor (:class:`crane_msgs_py.runtime.PolledSubscription`)."""
+executor (:class:`crane_msgs_py.runtime.executor.PolledSubscription`)."""
 
 
 class SettleGate:

@@ -11,12 +11,12 @@ Modes (parameter ``mode``, read-only; the details are in ``docs/sim.md``)
 ``realtime``
     Steps on the wall clock: sample ``n`` is due ``n * dt`` after the first step and is
     stamped ``n * dt`` after the system time of the first step. When run by
-    :func:`crane_msgs_py.runtime.run_nodes`, the executor loop waits for each deadline
+    :func:`crane_msgs_py.runtime.executor.run_nodes`, the executor loop waits for each deadline
     (:meth:`CraneSimNode.take_pacing`: one wake-up per step); spun by any other executor, a
     steady-clock timer makes the same decisions ``ticks_per_step`` times per step. The
     decisions are :class:`crane_sim.pacing.RealtimePacer`'s (a backlog is caught up as fast
     as the controller answers, each step with its own answer); the commands are taken at
-    each step (:class:`crane_msgs_py.runtime.PolledSubscription`), so an answer wakes no
+    each step (:class:`crane_msgs_py.runtime.executor.PolledSubscription`), so an answer wakes no
     thread of the simulator. A backlog over ``max_catch_up`` seconds is skipped (one
     overrun; the stamps jump by the skipped time).
 ``lockstep``
@@ -45,14 +45,14 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 from crane_msgs_py.convert import JointStateWriter, nanoseconds_to_stamp
-from crane_msgs_py.params import (
+from crane_msgs_py.qos import CLOCK_QOS, CONTROL_QOS, DIAGNOSTICS_QOS
+from crane_msgs_py.runtime.executor import PolledSubscription, StartupError, main_for
+from crane_msgs_py.runtime.params import (
     LiveParameters,
     float_descriptor,
     int_descriptor,
     string_descriptor,
 )
-from crane_msgs_py.qos import CLOCK_QOS, CONTROL_QOS, DIAGNOSTICS_QOS
-from crane_msgs_py.runtime import PolledSubscription, StartupError, main_for
 from crane_msgs_py.topics import (
     CLOCK,
     DIAGNOSTICS,
@@ -242,7 +242,7 @@ class CraneSimNode(Node):
     # --- realtime -------------------------------------------------------------------------
 
     def take_pacing(self) -> Callable[[int], int] | None:
-        """Called by :func:`crane_msgs_py.runtime.run_nodes` before it spins: in realtime
+        """Called by :func:`crane_msgs_py.runtime.executor.run_nodes` before it spins: in realtime
         mode the loop paces the steps (one wake-up per step instead of two per tick of the
         timer); the tick timer is then dropped. Lock-step is paced by the answers."""
         if self._lockstep:

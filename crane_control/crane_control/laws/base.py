@@ -6,7 +6,7 @@ per control step with the measured state and the step ``dt`` [s]; it returns the
 for logging. What is the same for every law -- the first sample, finiteness, saturation,
 a bumpless law switch -- is done once, around it, by :mod:`crane_control.loop`. No rclpy
 here: the controller node declares each gain (:data:`GainSpec`, a schema
-:class:`~crane_msgs_py.schema.Param`) as a ROS parameter ``<law>.<name>``.
+:class:`~crane_msgs_py.runtime.schema.Param`) as a ROS parameter ``<law>.<name>``.
 """
 
 from __future__ import annotations
@@ -15,13 +15,13 @@ from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from typing import ClassVar
 
-from crane_msgs_py.schema import Param
+from crane_msgs_py.runtime.schema import Param
 from crane_sim.model import CraneParams, PlantState
 
 GainValue = float | bool | tuple[float, ...]
 
 GainSpec = Param
-"""One tunable gain or option of a law: a :class:`crane_msgs_py.schema.Param`, named
+"""One tunable gain or option of a law: a :class:`crane_msgs_py.runtime.schema.Param`, named
 without the law's prefix (``k_p``; the node declares it as ``<law>.k_p``).
 
 ``GainSpec(name, default, unit, description, lo, hi, strict_lo=False)``: the default is a

@@ -177,7 +177,7 @@ def run_all_ros(
     samples as the pure run."""
     import pandas as pd
 
-    from crane_msgs_py.childproc import die_with_parent
+    from crane_msgs_py.runtime.childproc import die_with_parent
 
     trajs: dict[str, dict] = {}
     rows = []

@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 
 from crane_control.tools.failsafe import RECORD_COLUMNS, RECORD_FIELDS
-from crane_msgs_py.childproc import die_with_parent
+from crane_msgs_py.runtime.childproc import die_with_parent
 
 
 class Board:
@@ -119,7 +119,7 @@ class Operator:
         from rclpy.experimental import EventsExecutor
         from std_srvs.srv import Trigger
 
-        from crane_msgs_py.runtime import BackgroundSpin
+        from crane_msgs_py.runtime.executor import BackgroundSpin
 
         rclpy.init(args=[])
         self.node = rclpy.create_node("failsafe_operator")

@@ -1,6 +1,6 @@
 """Node processes of the scripts: each in its own process group with a log file, stopped
 the way ``ros2 launch`` stops them (SIGINT first), and killed by the kernel if the script
-dies first (:mod:`crane_msgs_py.childproc`). No rclpy."""
+dies first (:mod:`crane_msgs_py.runtime.childproc`). No rclpy."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from crane_msgs_py.childproc import die_with_parent
+from crane_msgs_py.runtime.childproc import die_with_parent
 
 
 def executable(install: Path, package: str, name: str) -> str:

@@ -34,7 +34,7 @@ class Monitor:
         from rclpy.signals import SignalHandlerOptions
 
         from crane_msgs_py.qos import DIAGNOSTICS_QOS
-        from crane_msgs_py.runtime import BackgroundSpin, make_executor
+        from crane_msgs_py.runtime.executor import BackgroundSpin, make_executor
         from crane_msgs_py.topics import DIAGNOSTICS
 
         self._ctx = Context()

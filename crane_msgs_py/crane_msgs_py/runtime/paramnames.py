@@ -1,6 +1,6 @@
 """Unknown parameter names: the closest valid name and the one wording of the error (pure).
 
-Used by the nodes at start (:func:`crane_msgs_py.params.unknown_overrides`, for the
+Used by the nodes at start (:func:`crane_msgs_py.runtime.params.unknown_overrides`, for the
 overrides of ``--params-file`` and ``-p``) and by the parameter-file checker
 (:mod:`crane_control.paramfiles`) before a run, so both say the same thing::
 

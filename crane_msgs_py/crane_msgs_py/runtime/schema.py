@@ -4,8 +4,8 @@ Each :class:`Param` says everything the suite needs about one ROS parameter: its
 type (:data:`TYPES`), default, unit, range, choices, whether it may change at run time, and
 what it means. From the schema come
 
-- the ROS declarations with their descriptors (:func:`crane_msgs_py.params.descriptor`,
-  :meth:`crane_msgs_py.params.LiveParameters.declare_schema`: ranges for rqt's sliders,
+- the ROS declarations with their descriptors (:func:`crane_msgs_py.runtime.params.descriptor`,
+  :meth:`crane_msgs_py.runtime.params.LiveParameters.declare_schema`: ranges for rqt's sliders,
   ``read_only``, the description with the unit);
 - the validation of every value on its own (:meth:`Param.check`), before a node's rules
   that tie several parameters together;

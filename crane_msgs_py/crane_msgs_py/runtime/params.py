@@ -1,7 +1,7 @@
 """Declaring validated, live-tunable ROS parameters the same way in every node.
 
-Pattern (STYLE.md): a node's parameters are a schema (:mod:`crane_msgs_py.schema`, one
-pure :class:`~crane_msgs_py.schema.Param` each); :func:`descriptor` turns a Param into its
+Pattern (STYLE.md): a node's parameters are a schema (:mod:`crane_msgs_py.runtime.schema`, one
+pure :class:`~crane_msgs_py.runtime.schema.Param` each); :func:`descriptor` turns a Param into its
 ROS descriptor (description with the unit, ``floating_point_range`` / ``integer_range``
 for sliders, ``read_only`` where a run-time change makes no sense) and
 :meth:`LiveParameters.declare_schema` declares the whole schema. An on-set callback checks
@@ -14,7 +14,7 @@ A name in ``--params-file`` or ``-p`` that the node does not declare is an error
 an override rclpy keeps and ignores (:func:`unknown_overrides`): each node calls
 :meth:`LiveParameters.refuse_unknown_overrides` once it has declared everything, before it
 creates anything outside itself (a run folder, a serial link), and
-:func:`crane_msgs_py.runtime.run_nodes` checks every node it started once more.
+:func:`crane_msgs_py.runtime.executor.run_nodes` checks every node it started once more.
 """
 
 from __future__ import annotations
@@ -33,9 +33,9 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from crane_msgs_py.paramnames import unknown_parameter
-from crane_msgs_py.runtime import StartupError
-from crane_msgs_py.schema import Param, by_name, check_values
+from crane_msgs_py.runtime.executor import StartupError
+from crane_msgs_py.runtime.paramnames import unknown_parameter
+from crane_msgs_py.runtime.schema import Param, by_name, check_values
 
 Validator = Callable[[dict[str, object]], str]
 """Gets {name: proposed value} for the names in one set request; returns a reason or ""."""
@@ -162,7 +162,7 @@ class LiveParameters:
     def declare(self, name: str, default: object, descriptor: ParameterDescriptor) -> object:
         """Declare one parameter (a value from ``--params-file`` or ``-p`` overrides the
         default, and is validated like a live set: a bad start value raises
-        :class:`~crane_msgs_py.runtime.StartupError` with the reason).
+        :class:`~crane_msgs_py.runtime.executor.StartupError` with the reason).
 
         rclpy runs the on-set and post-set callbacks for a declaration too, so ``validate``
         and ``apply`` see one name at a time while the node is being built.
@@ -181,7 +181,7 @@ class LiveParameters:
             self.declare(name, default, desc)
 
     def refuse_unknown_overrides(self) -> None:
-        """Raise :class:`~crane_msgs_py.runtime.StartupError` naming every start value
+        """Raise :class:`~crane_msgs_py.runtime.executor.StartupError` naming every start value
         (``--params-file``, ``-p``) the node has not declared, with the closest declared
         name. Call it after the last declaration. While :func:`shared_start` is active
         (several nodes in one process) the check waits for the caller, who knows the
@@ -243,7 +243,7 @@ def shared_start(active: bool) -> Iterator[None]:
 
 def unknown_overrides(nodes: Sequence[Node]) -> list[str]:
     """One error line per start value that its node does not declare, naming the closest
-    declared name (:func:`crane_msgs_py.paramnames.unknown_parameter`).
+    declared name (:func:`crane_msgs_py.runtime.paramnames.unknown_parameter`).
 
     rclpy keeps such values silently, so a typo (``apdsmc.k_pp``, ``payload_mas``) would
     run with the default. With several nodes in one process (the in-process bringup) a

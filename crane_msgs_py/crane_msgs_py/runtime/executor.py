@@ -201,7 +201,7 @@ def run_nodes(
 
     A start value (``--params-file``, ``-p``) that its node does not declare is a
     :class:`StartupError` naming the closest declared name
-    (:func:`crane_msgs_py.params.unknown_overrides`): raised by the node itself once it
+    (:func:`crane_msgs_py.runtime.params.unknown_overrides`): raised by the node itself once it
     has declared its parameters, or, with several nodes (where a ``-p`` without node
     prefix reaches all of them and one declaring it is enough), here once all are built.
 
@@ -221,7 +221,7 @@ def run_nodes(
     nodes: list[Node] = []
     rc = 0
     try:
-        from crane_msgs_py.params import shared_start, unknown_overrides  # (imports us)
+        from crane_msgs_py.runtime.params import shared_start, unknown_overrides  # (imports us)
 
         with shared_start(len(factories) > 1):
             for f in factories:
@@ -301,7 +301,7 @@ class PolledSubscription:
     executor, so no executor sets a listener on it: an arriving message wakes no thread of
     this process beyond the middleware's own receive thread. For a plant that only needs
     the latest command at its next step (crane_sim's realtime mode): on these VMs a
-    wake-up costs more CPU than the whole callback (:mod:`crane_msgs_py.runtime`).
+    wake-up costs more CPU than the whole callback (:mod:`crane_msgs_py.runtime.executor`).
     Destroyed by :meth:`destroy` (the node does not know it any more).
     """
 
