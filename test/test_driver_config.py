@@ -25,6 +25,8 @@ def test_the_parameter_schema_names_every_config_field_in_order():
         ({"swing_sign": 2}, "swing_sign must be -1 or +1"),
         ({"trolley_zero_counts": 1.5}, "must be an integer"),
         ({"command_timeout": math.nan}, "must be finite"),
+        ({"command_grace": -0.1}, "command_grace must be >= 0 and <= 10 s"),
+        ({"command_grace": 10.5}, "command_grace must be >= 0 and <= 10 s"),
         ({"max_force": "fifty"}, "must be a number"),
         ({"max_swing": 2.0}, "max_swing must be > 0 and <= 1.5708 rad"),
         ({"velocity_cutoff_hz": 0.0}, "velocity_cutoff_hz must be > 0"),

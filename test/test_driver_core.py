@@ -237,19 +237,30 @@ def test_arm_not_confirmed_by_the_board_is_a_fault():
     assert rig.core.mode is Mode.FAULT
 
 
-def test_the_watchdog_deadline_is_the_last_command_plus_command_timeout():
-    rig = Rig(command_timeout=0.02, device_timeout=0.05)
+def test_a_killed_controller_gives_0_n_at_command_timeout_and_the_latch_at_the_grace_end():
+    rig = Rig(command_timeout=0.02, command_grace=0.5, device_timeout=1.0, max_slew=1e7)
     assert rig.core.watchdog_deadline() == math.inf  # disarmed: nothing to watch
-    rig.arm()
+    rig.arm(force=5.0)
+    rig.run(0.003, 5.0)
+    assert rig.core.output(rig.t) == 5.0
+    rig.core.take_zero_request()
     last = rig.t
     rig.run(0.003)  # frames go on, the controller has died
     deadline = rig.core.watchdog_deadline()
     assert deadline == pytest.approx(last + 0.02)
     rig.core.tick(deadline - 1e-6)
-    assert rig.core.mode is Mode.ARMED
+    assert rig.core.output(deadline - 1e-6) == 5.0
     rig.core.tick(deadline + 1e-6)  # the device thread wakes here, not a read wait later
-    assert Fault.COMMAND_TIMEOUT in rig.core.faults
+    assert rig.core.take_zero_request() is True  # the node sends 0 N at once
     assert rig.core.output(deadline + 1e-6) == 0.0
+    assert rig.core.mode is Mode.ARMED and not rig.core.faults
+    latch = rig.core.watchdog_deadline()  # the device thread's next wake-up
+    assert latch == pytest.approx(last + 0.52)
+    rig.core.tick(latch - 1e-6)
+    assert rig.core.mode is Mode.ARMED and rig.core.output(latch - 1e-6) == 0.0
+    rig.core.tick(latch + 1e-6)
+    assert Fault.COMMAND_TIMEOUT in rig.core.faults and rig.core.mode is Mode.FAULT
+    assert rig.core.device_arm_request(latch + 1e-6) is False  # DISARM to the board
 
 
 def test_the_watchdog_deadline_follows_a_silent_board_when_it_comes_first():
@@ -264,7 +275,8 @@ def test_the_watchdog_deadline_follows_a_silent_board_when_it_comes_first():
 
 
 def _stop_commands(rig):
-    rig.run(0.03)
+    c = rig.core.config
+    rig.run(c.command_timeout + c.command_grace + 0.01)
 
 
 def _send_nan(rig):
@@ -375,15 +387,108 @@ def test_every_fault_zeroes_the_force_at_once_latches_and_needs_a_reset(
     rig.arm(force=5.0)
 
 
-def test_command_watchdog_trips_just_after_command_timeout_and_not_before():
-    rig = Rig(command_timeout=0.02)
+def test_without_grace_the_command_watchdog_latches_just_after_command_timeout_not_before():
+    rig = Rig(command_timeout=0.02, command_grace=0.0)
     rig.arm()
     t_last = rig.t
     rig.core.tick(t_last + 0.0199)
     assert rig.core.mode is Mode.ARMED
+    assert rig.core.watchdog_deadline() == pytest.approx(t_last + 0.02)
     rig.t = t_last + 0.0201
     rig.frame(dt=0.0)
     assert Fault.COMMAND_TIMEOUT in rig.core.faults
+    assert rig.core.counters.command_gaps == 0  # latched at once, as before the grace
+    assert "command_grace" not in rig.core.faults[Fault.COMMAND_TIMEOUT].reason
+
+
+# --- command gaps: 0 N from command_timeout on, a latch only after command_grace ------------
+
+
+def _steady(rig: Rig, force: float) -> float:
+    """Armed and applying ``force``; returns the time of the last command."""
+    rig.arm(force=force)
+    out = rig.run(0.05, force)
+    assert out[-1] == pytest.approx(force)
+    rig.core.take_zero_request()
+    rig.core.drain_events()
+    return rig.t
+
+
+def test_a_333_ms_gap_gives_0_n_from_command_timeout_on_stays_armed_then_ramps_from_0():
+    # the stall a participant joining causes (Fast DDS shared memory, docs/driver.md)
+    rig = Rig(command_timeout=0.02, command_grace=0.5, max_slew=1000.0)
+    last = _steady(rig, 8.0)
+    held, zero = [], []
+    for _ in range(333):  # frames, no command
+        rig.frame()
+        (held if rig.t - last <= 0.02 else zero).append(rig.core.output(rig.t))
+    assert held and all(f == pytest.approx(8.0) for f in held)  # until command_timeout
+    assert len(zero) > 300 and all(f == 0.0 for f in zero)  # 0 N at once, no slew
+    c = rig.core
+    assert c.take_zero_request() is True  # the node sent 0 N when the gap began
+    assert c.mode is Mode.ARMED and not c.faults and c.counters.watchdog_trips == 0
+    assert c.counters.command_gaps == 1 and c.in_command_gap
+    assert c.device_arm_request(rig.t) is None  # nothing to DISARM
+    ramp = rig.run(0.01, 8.0)  # the commands resume
+    assert not c.in_command_gap and c.mode is Mode.ARMED
+    assert ramp == pytest.approx([0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 8.0])
+    assert c.take_gaps()[0] == pytest.approx(0.334)  # the gap, for /diagnostics
+    events = c.drain_events()
+    assert len(events) == 2
+    assert events[0].startswith("command gap: no force_command (2")  # 20.x ms
+    assert "0 N, still armed" in events[0] and "latches at 520 ms" in events[0]
+    assert events[1].startswith("force_command again after 334.0 ms")
+    rig.run(0.4)  # a second gap is counted again
+    assert c.counters.command_gaps == 2 and c.mode is Mode.ARMED
+
+
+@pytest.mark.parametrize("grace", [0.1, 0.5])
+def test_a_gap_of_command_timeout_plus_command_grace_latches_the_fault_and_disarms(grace):
+    rig = Rig(command_timeout=0.02, command_grace=grace, device_timeout=1.0)
+    last = _steady(rig, 5.0)
+    rig.core.tick(last + 0.02 + grace - 1e-4)
+    assert rig.core.mode is Mode.ARMED and rig.core.in_command_gap
+    rig.core.tick(last + 0.02 + grace + 1e-4)
+    c = rig.core
+    assert c.mode is Mode.FAULT and set(c.faults) == {Fault.COMMAND_TIMEOUT}
+    reason = c.faults[Fault.COMMAND_TIMEOUT].reason
+    assert f"command_grace {1e3 * grace:.0f} ms" in reason
+    assert c.counters.watchdog_trips == 1 and not c.in_command_gap
+    assert c.take_zero_request() and c.device_arm_request(rig.t) is False
+    assert max(abs(f) for f in rig.run(0.05, 5.0)) == 0.0  # latched: commands do not resume
+    assert not c.arm(rig.t)[0]
+
+
+def test_a_command_after_a_gap_the_device_thread_did_not_see_still_ramps_from_0_or_latches():
+    rig = Rig(command_timeout=0.02, command_grace=0.5, max_slew=1000.0, device_timeout=1.0)
+    last = _steady(rig, 8.0)
+    rig.core.on_force_command(8.0, last + 0.3)  # no frame, no tick for 300 ms
+    assert rig.core.counters.command_gaps == 1 and rig.core.mode is Mode.ARMED
+    assert rig.core.output(last + 0.3) == 0.0
+    assert rig.core.output(last + 0.301) == pytest.approx(1.0)
+    rig.core.on_force_command(8.0, last + 0.301 + 0.53)
+    assert Fault.COMMAND_TIMEOUT in rig.core.faults
+
+
+def test_a_non_finite_command_during_a_gap_still_latches_at_once():
+    rig = Rig(command_timeout=0.02, command_grace=0.5, device_timeout=1.0)
+    last = _steady(rig, 5.0)
+    rig.core.tick(last + 0.1)
+    assert rig.core.in_command_gap
+    rig.core.on_force_command(math.inf, last + 0.1)
+    assert set(rig.core.faults) == {Fault.NON_FINITE_COMMAND}
+
+
+def test_disarm_in_a_gap_ends_it_and_arming_again_drives():
+    rig = Rig(command_timeout=0.02, command_grace=0.5, max_slew=1e7, device_timeout=1.0)
+    last = _steady(rig, 5.0)
+    rig.core.tick(last + 0.1)
+    rig.core.disarm()
+    assert rig.core.mode is Mode.DISARMED and not rig.core.in_command_gap
+    rig.status = 0
+    rig.frame()
+    rig.arm(force=5.0)
+    assert rig.run(0.003, 5.0)[-1] == 5.0
 
 
 def test_device_watchdog_trips_just_after_device_timeout_and_not_before():

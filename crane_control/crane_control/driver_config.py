@@ -70,6 +70,11 @@ DRIVER_PARAMS: tuple[DriverParam, ...] = (
         0.0, 10.0, strict_lo=True,
     ),
     DriverParam(
+        "command_grace", 0.5, "s",
+        "after command_timeout, how long a command gap may last (0 N, still armed) before "
+        "it latches the command_timeout fault; 0: latch at command_timeout", 0.0, 10.0,
+    ),
+    DriverParam(
         "device_timeout", 0.05, "s", "longest gap between device frames", 0.0, 10.0,
         strict_lo=True,
     ),
@@ -142,6 +147,7 @@ class DriverConfig:
     force_sign: int = 1
     velocity_cutoff_hz: float = 20.0  # [Hz]
     command_timeout: float = 0.02  # [s]
+    command_grace: float = 0.5  # [s]
     device_timeout: float = 0.05  # [s]
     max_force: float = 50.0  # [N]
     max_slew: float = 5000.0  # [N/s]

@@ -19,19 +19,27 @@ decides what force the board may apply. Its parameters are
    a fresh finite ``force_command`` has arrived (within ``command_timeout``); it sends
    ARM and waits in ``ARMING`` (still 0 N) until the board reports ARMED, then ``ARMED``.
 
-4. **Faults** are latched (``FAULT``: 0 N at once, no slew, and DISARM to the board)
+4. **Command gaps**: while arming or armed, no force_command for ``command_timeout``
+   gives 0 N at once (no slew), counted in ``command_gaps``, but the driver stays armed:
+   a command that arrives before ``command_timeout + command_grace`` is applied again,
+   through the slew limit from 0 N. A dead controller ends in 0 N within
+   ``command_timeout`` all the same; the grace only spares a controller whose data the
+   middleware held back (a participant joining can delay every message of a process by
+   about 333 ms, docs/driver.md). ``command_grace`` 0 latches at ``command_timeout``.
+
+5. **Faults** are latched (``FAULT``: 0 N at once, no slew, and DISARM to the board)
    and cleared only by ``reset()``, which returns to ``DISARMED``, never to armed.
    Watchdog faults, while arming or armed (disarmed, the force is 0 N already; a silent
    link or a non-finite command is then counted and reported, and ``arm()`` refuses it):
-   no force_command for ``command_timeout``, a non-finite force_command, no device
-   frame for ``device_timeout``. Device faults, in any mode (they are the board's
-   hardware state): emergency stop, amplifier fault, an end switch. While arming or
-   armed: swing beyond ``max_swing``, the board dropping ARMED on its own, no
-   confirmation of ARM within :data:`ARM_CONFIRM_TIMEOUT`.
+   a command gap reaching ``command_timeout + command_grace``, a non-finite
+   force_command (at once), no device frame for ``device_timeout``. Device faults, in
+   any mode (they are the board's hardware state): emergency stop, amplifier fault, an
+   end switch. While arming or armed: swing beyond ``max_swing``, the board dropping
+   ARMED on its own, no confirmation of ARM within :data:`ARM_CONFIRM_TIMEOUT`.
    The ``~/emergency_stop`` service latches a fault too. ``reset()`` refuses while a
    cause persists (the button still pressed, the stream still silent) and says which.
 
-5. **Limits** while armed: saturation to ``max_force``; travel limits inside the end
+6. **Limits** while armed: saturation to ``max_force``; travel limits inside the end
    switches (at or beyond ``travel_max`` a force towards +x is blocked, at or beyond
    ``travel_min`` one towards -x; the force back inside passes); a slew limit
    ``max_slew`` [N/s] on the commanded force. Blocking and faults act at once; the slew
@@ -61,6 +69,11 @@ ARM_CONFIRM_TIMEOUT = 0.25
 ARM_RETRY_INTERVAL = 0.02
 """ARM / DISARM is re-sent at this interval while the board disagrees [s]."""
 
+GAP_STARTED = "command gap:"
+GAP_ENDED = "force_command again"
+"""How the events of a command gap begin (the node logs them off /rosout: they come when
+the middleware may hold every publish of the process back)."""
+
 
 class DriverCore:
     """The driver's decisions. See the module docstring for the rules.
@@ -87,6 +100,7 @@ class DriverCore:
         self.status = Status(0)  # of the last device frame
         self.last_frame_time: float | None = None  # [s] host time of the last device frame
         self.last_command_time: float | None = None  # [s] of the last finite force_command
+        self.in_command_gap = False  # armed or arming, 0 N: no command for command_timeout
         self.command = 0.0  # [N] last finite force_command
         self.out = 0.0  # [N] force last handed out (SI, before force_sign)
         self._out_time = now
@@ -190,9 +204,17 @@ class DriverCore:
             if self.mode in (Mode.ARMING, Mode.ARMED):
                 self._latch(Fault.NON_FINITE_COMMAND, now, f"force_command was {force!r}")
             return
+        self.tick(now)  # a gap the device thread was held up from seeing counts all the same
         self.command = float(force)
         if self.last_command_time is not None:
             self.command_gap_max = max(self.command_gap_max, now - self.last_command_time)
+            if self.in_command_gap:
+                self.in_command_gap = False
+                self._out_time = now  # the slew limit ramps from 0 N, starting now
+                self.events.append(
+                    f"{GAP_ENDED} after {1e3 * (now - self.last_command_time):.1f} ms:"
+                    " applied from 0 N through the slew limit"
+                )
         self.last_command_time = now
         self.counters.commands += 1
 
@@ -205,16 +227,15 @@ class DriverCore:
         c = self.config
         if self.last_frame_time is None or self.last_command_time is None:
             return -math.inf
-        t = min(
-            self.last_frame_time + c.device_timeout, self.last_command_time + c.command_timeout
-        )
+        command_limit = c.command_timeout + (c.command_grace if self.in_command_gap else 0.0)
+        t = min(self.last_frame_time + c.device_timeout, self.last_command_time + command_limit)
         if self.mode is Mode.ARMING:
             t = min(t, self._arm_time + ARM_CONFIRM_TIMEOUT)
         return t
 
     def tick(self, now: float) -> None:
         """Time-driven checks while arming or armed: the device watchdog, the command
-        watchdog, the ARM confirmation (the first that fails latches)."""
+        watchdog (a gap, then its latch), the ARM confirmation (the first fault latches)."""
         if self.mode not in (Mode.ARMING, Mode.ARMED):
             return  # disarmed, 0 N: a silent link is reported, and arming refuses it
         c = self.config
@@ -228,14 +249,27 @@ class DriverCore:
             )
             return
         lc = self.last_command_time
-        if lc is None or now - lc > c.command_timeout:
+        if lc is None or now - lc > c.command_timeout + c.command_grace:
             age = "none received" if lc is None else f"{1e3 * (now - lc):.1f} ms"
+            grace = f" + command_grace {1e3 * c.command_grace:.0f} ms" if c.command_grace else ""
             self._latch(
                 Fault.COMMAND_TIMEOUT,
                 now,
-                f"no force_command ({age}; command_timeout {1e3 * c.command_timeout:.0f} ms)",
+                f"no force_command ({age}; command_timeout {1e3 * c.command_timeout:.0f} ms"
+                f"{grace})",
             )
             return
+        if now - lc > c.command_timeout and not self.in_command_gap:
+            self.in_command_gap = True
+            self.counters.command_gaps += 1
+            self.out = 0.0
+            self._zero_request = True
+            self.events.append(
+                f"{GAP_STARTED} no force_command ({1e3 * (now - lc):.1f} ms; command_timeout "
+                f"{1e3 * c.command_timeout:.0f} ms): 0 N, still {self.mode.value}; the "
+                f"command_timeout fault latches at "
+                f"{1e3 * (c.command_timeout + c.command_grace):.0f} ms without one"
+            )
         if self.mode is Mode.ARMING and now - self._arm_time > ARM_CONFIRM_TIMEOUT:
             self._latch(
                 Fault.ARM_NOT_CONFIRMED,
@@ -274,6 +308,7 @@ class DriverCore:
                 "start the controller before arming"
             )
         self.mode = Mode.ARMING
+        self.in_command_gap = False
         self._arm_time = now
         self._arm_request_time = None
         self.events.append("arming: ARM sent")
@@ -285,6 +320,7 @@ class DriverCore:
             return True, f"disarmed; latched fault(s) remain: {self.fault_names()}"
         changed = self.mode is not Mode.DISARMED
         self.mode = Mode.DISARMED
+        self.in_command_gap = False
         self.out = 0.0
         self._arm_request_time = None
         if changed:
@@ -325,8 +361,9 @@ class DriverCore:
     # --- outputs ------------------------------------------------------------------------
 
     def output(self, now: float) -> float:
-        """Force to send now [N, SI sign]; advances the slew limiter. 0 unless ARMED."""
-        if self.mode is not Mode.ARMED:
+        """Force to send now [N, SI sign]; advances the slew limiter. 0 unless ARMED and
+        commands arrive."""
+        if self.mode is not Mode.ARMED or self.in_command_gap:
             self.out = 0.0
             self._out_time = now
             return 0.0
@@ -401,6 +438,7 @@ class DriverCore:
             self.counters.watchdog_trips += 1
         was = self.mode
         self.mode = Mode.FAULT
+        self.in_command_gap = False
         self.out = 0.0
         self._arm_request_time = None
         self._zero_request = True

@@ -64,6 +64,7 @@ class DriverCounters:
     frames: int = 0  # device states used
     commands: int = 0  # finite force_command messages
     nonfinite_commands: int = 0
+    command_gaps: int = 0  # no command for command_timeout while armed or arming: 0 N
     watchdog_trips: int = 0  # latches of a WATCHDOG_FAULTS fault
     fault_trips: int = 0  # latches of any fault
     saturated_outputs: int = 0

@@ -32,6 +32,7 @@ from dataclasses import replace
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor, ParameterType
+from rclpy.logging import get_logger
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
@@ -44,7 +45,7 @@ from crane_control.driver_config import (
     DriverParam,
     check_param,
 )
-from crane_control.driver_core import DriverCore
+from crane_control.driver_core import GAP_ENDED, GAP_STARTED, DriverCore
 from crane_control.driver_faults import Mode
 from crane_msgs_py.convert import JointStateWriter
 from crane_msgs_py.params import (
@@ -247,7 +248,11 @@ class DriverNode(Node):
         self._read_errors = 0
         self._write_errors = 0
         self._last_io_error = ""
-        self._diag_prev = (time.monotonic(), 0, 0)
+        self._diag_prev = (time.monotonic(), 0, 0, 0)
+        # Not the node's logger, so not published on /rosout: a command gap comes when the
+        # middleware may hold every publish of this process back (a participant joining),
+        # and a log call waiting there would hold the GIL and stop the device thread.
+        self._gap_log = get_logger(f"{self.get_logger().name}.command_gap")
 
         self._writer = JointStateWriter()
         self._pub = self.create_publisher(JointState, JOINT_STATES, CONTROL_QOS)
@@ -443,9 +448,10 @@ class DriverNode(Node):
             mode, faults = core.mode, list(core.faults.values())
             status, sample, raw = core.status, core.sample, core.last_state
             last_frame, out = core.last_frame_time, core.out
-            t0, frames0, cmds0 = self._diag_prev
+            t0, frames0, cmds0, gaps0 = self._diag_prev
             cmd_gap, frame_gap = core.take_gaps()
-            self._diag_prev = (now, cc.frames, cc.commands)
+            self._diag_prev = (now, cc.frames, cc.commands, cc.command_gaps)
+            new_gaps, in_gap = cc.command_gaps - gaps0, core.in_command_gap
             values = {
                 "mode": mode.value,
                 "faults": core.fault_names(),
@@ -455,6 +461,8 @@ class DriverNode(Node):
                 "command_rate_hz": f"{(cc.commands - cmds0) / max(now - t0, 1e-9):.1f}",
                 "command_gap_max_ms": f"{1e3 * cmd_gap:.1f}",
                 "frame_gap_max_ms": f"{1e3 * frame_gap:.1f}",
+                "command_gaps": cc.command_gaps,
+                "in_command_gap": "yes" if in_gap else "no",
                 "device_frame_age_ms": "none"
                 if last_frame is None
                 else f"{1e3 * (now - last_frame):.1f}",
@@ -491,6 +499,13 @@ class DriverNode(Node):
             }
         if mode is Mode.FAULT:
             level, text = DiagnosticStatus.ERROR, f"fault: {values['faults']}"
+        elif in_gap or new_gaps:
+            level = DiagnosticStatus.WARN
+            text = (
+                f"{mode.value}, 0 N: no force_command for command_timeout"
+                if in_gap
+                else f"{mode.value}: {new_gaps} command gap(s) since the last report, 0 N in each"
+            )
         elif last_frame is None:
             level, text = DiagnosticStatus.WARN, "no device frame yet"
         elif now - last_frame > core.config.device_timeout:
@@ -533,9 +548,13 @@ class DriverNode(Node):
 
     def _log(self, events: list[str]) -> None:
         log = self.get_logger()
-        for e in events:  # two call sites: rclpy ties a severity to its caller's line
+        for e in events:  # one call site per severity: rclpy ties a severity to its caller's line
             if e.startswith("FAULT"):
                 log.error(e)
+            elif e.startswith(GAP_STARTED):
+                self._gap_log.warning(e)
+            elif e.startswith(GAP_ENDED):
+                self._gap_log.info(e)
             else:
                 log.info(e)
 
