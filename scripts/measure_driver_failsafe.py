@@ -3,10 +3,11 @@ the controller is killed mid-move).
 
 Started by ``scripts/measure_driver_failsafe`` (which sets up and fixes the ROS
 environment). Runs ``fake_testbed`` and ``driver`` with their default timeouts (driver:
-command_timeout 20 ms, device_timeout 50 ms), a force publisher that answers every
-joint_states sample like a controller (``--controller apdsmc``: the real controller is the
-one killed), arms, lets the trolley move, then injects one fault per trial and reads, from
-the board's record, when the board received the first zero command and when it applied 0 N:
+command_timeout 20 ms, after which it sends 0 N, and device_timeout 50 ms), a force
+publisher that answers every joint_states sample like a controller (``--controller
+apdsmc``: the real controller is the one killed), arms, lets the trolley move, then injects
+one fault per trial and reads, from the board's record, when the board received the first
+zero command and when it applied 0 N:
 
 * ``kill -9 controller``  the controller process dies mid-move (the issue's figure);
 * ``nan command``         the controller publishes NaN;
@@ -280,7 +281,7 @@ class Operator:
         self._Trigger = Trigger
         self.clients = {
             n: self.node.create_client(Trigger, f"/crane_driver/{n}")
-            for n in ("arm", "reset", "emergency_stop")
+            for n in ("arm", "disarm", "reset", "emergency_stop")
         }
         from std_msgs.msg import Float64
 
@@ -366,12 +367,17 @@ def _fault_list(text: str) -> str:
 
 
 TRIP = re.compile(
-    r"\[(\d+\.\d+)\] \[crane_driver\]: FAULT command_timeout: no force_command \(([\d.]+) ms"
+    r"\[(\d+\.\d+)\] \[crane_driver(?:\.command_gap)?\]: (?:command gap|FAULT command_timeout):"
+    r" no force_command \(([\d.]+) ms; command_timeout \d+ ms\)"
 )
+"""The driver's log line at the moment its command watchdog cuts the force to 0 N: a command
+gap beginning, or (with ``command_grace`` 0) the fault latching at once. A latch at the end
+of the grace (its reason names ``command_grace``) comes later and is not a trip here."""
 
 
 def command_trips(log: str) -> list[tuple[float, float]]:
-    """(wall-clock time [s], command age [ms]) of each command watchdog trip in the log."""
+    """(wall-clock time [s], command age [ms]) of each command watchdog trip to 0 N in the
+    log."""
     return [(float(t), float(age)) for t, age in TRIP.findall(log)]
 
 
@@ -526,6 +532,7 @@ def main(argv: list[str]) -> int:
                     ctl = None
                 if ctl is None or ctl.poll() is not None:
                     ctl = start_controller(kind if kill else "publisher", k, tmp)
+                op.call("disarm")  # a killed controller's gap would latch only later
                 op.call("reset")
                 ok = wait(lambda: op.call("arm")[0], 20.0)
                 moving = ok and wait(
@@ -543,8 +550,9 @@ def main(argv: list[str]) -> int:
                 time.sleep(0.3)  # mid-move
                 st = board.control("status")
                 if not st["armed"] or st["applied_force"] == 0.0:
-                    # The 20 ms command watchdog tripped before the fault: the controller
-                    # missed its deadline (a loaded machine). Counted, not measured.
+                    # The 20 ms command watchdog cut the force (or latched) before the
+                    # fault: the controller missed its deadline (a loaded machine). Counted,
+                    # not measured.
                     early[fault] += 1
                     continue
                 start = board.mark()
@@ -615,13 +623,13 @@ def main(argv: list[str]) -> int:
     if n_early:
         print(
             f"\n{n_early} trial(s) tripped the command watchdog before the fault was injected: "
-            "the controller missed the 20 ms deadline (see the driver log); on a loaded machine "
-            "raise command_timeout, or unload it."
+            "the controller missed the 20 ms deadline (see the driver log); the driver sent 0 N "
+            "meanwhile and stays armed unless the gap lasts command_grace more."
         )
     ages = sorted(age for _, age in command_trips(dlog_text()))
     if ages:
         print(
-            f"\nThe driver detected {len(ages)} command timeouts (the spurious ones included) at "
+            f"\nThe driver cut the force for {len(ages)} command gaps (spurious ones included) at "
             f"a command age of {ages[len(ages) // 2]:.1f} ms median, "
             f"{ages[int(0.9 * len(ages))]:.1f} ms p90, {ages[-1]:.1f} ms max."
         )

@@ -135,6 +135,7 @@ class Harness:
         self.statuses: dict[str, dict[str, str]] = {}  # every node's, by status name
         self.diag_level = -1
         self.n_diag = 0
+        self.diag_history: deque = deque(maxlen=1000)  # (level, message, values)
         self.force: float | None = None  # published every 5 ms while not None
         self._pub = self.node.create_publisher(Float64, FORCE_COMMAND, CONTROL_QOS)
         if listen:  # 1 kHz of joint_states costs this process ~15 % of a core
@@ -168,6 +169,7 @@ class Harness:
             if st.name.startswith("crane_driver"):
                 self.diag = {kv.key: kv.value for kv in st.values}
                 self.diag_level = ord(st.level) if isinstance(st.level, bytes) else st.level
+                self.diag_history.append((self.diag_level, st.message, self.diag))
                 self.n_diag += 1
 
     def call(self, name: str, timeout: float = 10.0) -> tuple[bool, str]:
@@ -258,7 +260,11 @@ def rig(tmp_path, start_node, ros_context):
     made: list = []
 
     def make(
-        *board: str, driver: tuple[str, ...] = (), pty: bool = False, samples: bool = True
+        *board: str,
+        driver: tuple[str, ...] = (),
+        pty: bool = False,
+        samples: bool = True,
+        timeouts: tuple[str, ...] = TEST_TIMEOUTS,
     ) -> Rig:
         tb = Testbed(tmp_path, board, pty)
         made.append(tb)
@@ -266,7 +272,7 @@ def rig(tmp_path, start_node, ros_context):
             link = ("-p", "transport:=serial", "-p", f"serial_port:={tb.pty_link}")
         else:
             link = ("-p", "transport:=udp", "-p", f"udp_port:={tb.info['udp_port']}")
-        drv = start_node("crane_control", "driver", *link, *TEST_TIMEOUTS, *driver)
+        drv = start_node("crane_control", "driver", *link, *timeouts, *driver)
         h = Harness(ros_context, listen=samples)
         made.append(h)
         r = Rig(tb, drv, h)
@@ -440,6 +446,30 @@ def test_every_fault_ends_in_zero_force_and_a_latched_reported_fault(rig, fault)
     ok, msg = r.h.call("arm")
     assert ok, msg
     r.wait_applied(3.0)
+
+
+def test_a_command_gap_gives_zero_force_stays_armed_and_drives_again_when_commands_resume(rig):
+    # a 0.5 s gap against a 50 ms command_timeout and a 3 s grace: margins a pause of this
+    # machine does not cross (an extra short gap from a pause is counted, nothing more)
+    r = rig(timeouts=("-p", "command_timeout:=0.05", "-p", "command_grace:=3.0",
+                      "-p", "device_timeout:=0.5"))  # fmt: skip
+    r.arm_and_drive(3.0)
+    t_gap = time.monotonic()
+    r.h.force = None
+    r.tb.first_zero_after(t_gap, timeout=5.0)  # 0 N on the board during the gap
+    time.sleep(0.5)
+    assert r.tb.status()["armed"]
+    r.h.force = 3.0
+    r.wait_applied(3.0)  # applied again, without a reset or an arm
+    diag = r.h.fresh_diag()
+    why = f"{list(r.h.diag_history)[-3:]}\n{r.driver.output()}"
+    assert diag["faults"] == "none" and diag["mode"] == "armed", why
+    assert int(diag["command_gaps"]) >= 1 and int(diag["watchdog_trips"]) == 0, why
+    assert any(level == 1 and "0 N" in message for level, message, _ in r.h.diag_history), (
+        why
+    )  # WARN while (or after) the gap
+    log = r.driver.output()
+    assert "command gap: no force_command" in log and "force_command again after" in log
 
 
 def test_corrupted_and_dropped_frames_are_counted_and_never_become_a_state(rig):
@@ -667,16 +697,18 @@ def test_nodes_joining_and_live_tuning_do_not_stall_the_armed_driver(rig, start_
     # lock, with rclpy's publish waiting on that lock while holding the GIL, so the device
     # thread stopped too (docs/driver.md). The board's link watchdog here is 0.25 s: longer
     # than a pause of this VM (up to ~150 ms), shorter than that freeze, which it trips
-    # (device_disarmed). The driver's and the controller's own timeouts stay above the
-    # freeze: a participant may still hold its own data back that long (documented), and
-    # this test is about the driver's device thread never stopping. One busy process loads
-    # the machine meanwhile, and every joiner is a fresh process: a new participant.
+    # (device_disarmed). The driver runs its default command_timeout (20 ms) and
+    # command_grace: the middleware may still hold the controller's commands back for
+    # 333 ms, which is a command gap (0 N, counted), not a latched fault. Its device_timeout
+    # stays at 0.5 s (frames come over the pty, not the middleware; a pause of this VM
+    # would trip 50 ms). One busy process loads the machine meanwhile, and every joiner is
+    # a fresh process: a new participant.
     r = rig(
         "--no-udp",
         "--link-timeout",
         "0.25",
         pty=True,
-        driver=("-p", "command_timeout:=1.0", "-p", "device_timeout:=0.5"),
+        timeouts=("-p", "device_timeout:=0.5"),
         samples=False,
     )
     ctl = start_node("crane_control", "apdsmc", "-p", "stale_timeout:=0.8", "-p", "max_gap:=0.5")
@@ -697,6 +729,8 @@ def test_nodes_joining_and_live_tuning_do_not_stall_the_armed_driver(rig, start_
     finally:
         burner.stop()
     why = f"{diag}\n{r.driver.output()}\n{ctl.output()}"
+    gaps = [(d["command_gaps"], d["command_gap_max_ms"]) for _, _, d in r.h.diag_history]
+    print(f"command gaps (total, longest in the report [ms]) per report: {gaps}")
     assert diag["faults"] == "none" and diag["mode"] == "armed", why
     assert diag.get("publish_dropped", "0") == "0" == diag.get("publish_errors", "0"), why
     assert r.tb.status()["armed"], why

@@ -37,17 +37,30 @@ LOG = """\
 (20.4 ms; command_timeout 20 ms) (was armed); 0 N, DISARM
 [ERROR] [1797082020.100000000] [crane_driver]: FAULT command_timeout: no force_command \
 (31.0 ms; command_timeout 20 ms) (was armed); 0 N, DISARM
+[WARN] [1797082030.020300000] [crane_driver.command_gap]: command gap: no force_command \
+(20.3 ms; command_timeout 20 ms): 0 N, still armed; the command_timeout fault latches at 520 ms \
+without one
+[ERROR] [1797082030.520100000] [crane_driver]: FAULT command_timeout: no force_command \
+(520.1 ms; command_timeout 20 ms + command_grace 500 ms) (was armed); 0 N, DISARM
 """
 
 
 def test_watchdog_trips_are_read_with_their_wall_time_and_command_age(fs):
-    assert fs.command_trips(LOG) == [(1797082012.940777830, 20.4), (1797082020.1, 31.0)]
+    # the moments the force went to 0 N: two latches without grace, one gap's start (its
+    # latch after command_grace came later, with the force at 0 N already)
+    assert fs.command_trips(LOG) == [
+        (1797082012.940777830, 20.4),
+        (1797082020.1, 31.0),
+        (1797082030.0203, 20.3),
+    ]
 
 
 def test_a_kill_is_split_into_delivery_watchdog_and_board_time(fs):
     t_kill = 1797082012.9200
     ((a, b, c),) = fs.kill_parts([t_kill], [21.5], LOG)
-    (missing,) = fs.kill_parts([1797082030.0], [21.0], LOG)
+    (missing,) = fs.kill_parts([1797082040.0], [21.0], LOG)
+    ((ga, gb, gc),) = fs.kill_parts([1797082030.0], [21.0], LOG)
+    assert (ga, gb, gc) == pytest.approx((0.0, 20.3, 0.7), abs=1e-3)  # from the gap, not the latch
     # the trip came 20.78 ms after the kill with a command age of 20.4 ms: the last command
     # reached the driver 0.38 ms after the kill; the board applied 0 N 0.72 ms after the trip
     assert (a, b, c) == pytest.approx((0.3778, 20.4, 0.7222), abs=1e-3)
