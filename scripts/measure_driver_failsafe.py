@@ -3,10 +3,11 @@
 
 Started by ``scripts/measure_driver_failsafe`` (which sets up and fixes the ROS
 environment). Runs ``fake_testbed`` and ``driver`` with their default timeouts (driver:
-command_timeout 20 ms, device_timeout 50 ms), a force publisher that answers every
-joint_states sample like a controller (``--controller apdsmc``: the real controller is the
-one killed), arms, lets the trolley move, then injects one fault per trial and reads, from
-the board's record, when the board received the first zero command and when it applied 0 N:
+command_timeout 20 ms, after which it sends 0 N, and device_timeout 50 ms), a force
+publisher that answers every joint_states sample like a controller (``--controller
+apdsmc``: the real controller is the one killed), arms, lets the trolley move, then injects
+one fault per trial and reads, from the board's record, when the board received the first
+zero command and when it applied 0 N:
 
 * ``kill -9 controller``  the controller process dies mid-move (the goal's figure);
 * ``nan command``         the controller publishes NaN;
@@ -268,6 +269,7 @@ def main(argv: list[str]) -> int:
                     ctl = None
                 if ctl is None or ctl.poll() is not None:
                     ctl = start_controller(kind if kill else "publisher", k, tmp)
+                op.call("disarm")  # a killed controller's gap would latch only later
                 op.call("reset")
                 ok = wait(lambda: op.call("arm")[0], 20.0)
                 moving = ok and wait(
@@ -285,8 +287,9 @@ def main(argv: list[str]) -> int:
                 time.sleep(0.3)  # mid-move
                 st = board.control("status")
                 if not st["armed"] or st["applied_force"] == 0.0:
-                    # The 20 ms command watchdog tripped before the fault: the controller
-                    # missed its deadline (a loaded machine). Counted, not measured.
+                    # The 20 ms command watchdog cut the force (or latched) before the
+                    # fault: the controller missed its deadline (a loaded machine). Counted,
+                    # not measured.
                     early[fault] += 1
                     continue
                 start = board.mark()

@@ -100,12 +100,17 @@ def fault_list(text: str) -> str:
 
 
 TRIP = re.compile(
-    r"\[(\d+\.\d+)\] \[crane_driver\]: FAULT command_timeout: no force_command \(([\d.]+) ms"
+    r"\[(\d+\.\d+)\] \[crane_driver(?:\.command_gap)?\]: (?:command gap|FAULT command_timeout):"
+    r" no force_command \(([\d.]+) ms; command_timeout \d+ ms\)"
 )
+"""The driver's log line at the moment its command watchdog cuts the force to 0 N: a command
+gap beginning, or (with ``command_grace`` 0) the fault latching at once. A latch at the end
+of the grace (its reason names ``command_grace``) comes later and is not a trip here."""
 
 
 def command_trips(log: str) -> list[tuple[float, float]]:
-    """(wall-clock time [s], command age [ms]) of each command watchdog trip in the log."""
+    """(wall-clock time [s], command age [ms]) of each command watchdog trip to 0 N in the
+    log."""
     return [(float(t), float(age)) for t, age in TRIP.findall(log)]
 
 
@@ -174,13 +179,13 @@ def print_report(
     if n_early:
         print(
             f"\n{n_early} trial(s) tripped the command watchdog before the fault was injected: "
-            "the controller missed the 20 ms deadline (see the driver log); on a loaded machine "
-            "raise command_timeout, or unload it."
+            "the controller missed the 20 ms deadline (see the driver log); the driver sent 0 N "
+            "meanwhile and stays armed unless the gap lasts command_grace more."
         )
     ages = sorted(age for _, age in command_trips(driver_log))
     if ages:
         print(
-            f"\nThe driver detected {len(ages)} command timeouts (the spurious ones included) at "
+            f"\nThe driver cut the force for {len(ages)} command gaps (spurious ones included) at "
             f"a command age of {ages[len(ages) // 2]:.1f} ms median, "
             f"{ages[int(0.9 * len(ages))]:.1f} ms p90, {ages[-1]:.1f} ms max."
         )

@@ -126,7 +126,7 @@ class Operator:
         self._Trigger = Trigger
         self.clients = {
             n: self.node.create_client(Trigger, f"/crane_driver/{n}")
-            for n in ("arm", "reset", "emergency_stop")
+            for n in ("arm", "disarm", "reset", "emergency_stop")
         }
         from std_msgs.msg import Float64
 
