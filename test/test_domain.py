@@ -74,6 +74,28 @@ def test_the_lock_lasts_as_long_as_its_process(locks):
     assert dom.try_lock(9)
 
 
+def test_a_domain_used_moments_ago_is_taken_only_when_no_other_is_free(locks):
+    # An ended run's nodes stay listed on its domain until their lease expires: the next
+    # run should go elsewhere, so it does not find them and refuse to start.
+    holder = hold_in_child(locks, 5)
+    release(holder)  # 5 was claimed and released just now
+    for seed in range(8):
+        d = dom.claim_free_domain(range(5, 7), seed=seed)
+        assert d == 6
+        dom.release(d)
+        os.utime(dom.lock_path(6), (0, 0))  # 6 long unused again
+    os.utime(dom.lock_path(6), None)  # both used moments ago: one of them is still given
+    assert dom.claim_free_domain(range(5, 7)) in (5, 6)
+
+
+def test_a_domain_unused_for_the_cool_down_is_not_recent(locks):
+    assert not dom.recently_used(42)  # never used: no lock file
+    assert dom.try_lock(42)
+    assert dom.recently_used(42)
+    old = os.stat(dom.lock_path(42)).st_mtime
+    assert not dom.recently_used(42, now=old + dom.COOL_DOWN_S + 1.0)
+
+
 def test_the_scripts_range_is_not_the_tests_range():
     assert not set(dom.RUN_DOMAINS) & set(dom.TEST_DOMAINS)
     assert 0 not in dom.RUN_DOMAINS and 0 not in dom.TEST_DOMAINS

@@ -20,6 +20,7 @@ No rclpy here: the domain must be fixed before rclpy is imported.
 
 from __future__ import annotations
 
+import atexit
 import fcntl
 import os
 import random
@@ -40,6 +41,11 @@ HELD_ENV = "CRANE_DOMAIN_HELD"
 """Set to the domain by the process that holds its lock; inherited by its children."""
 
 LOCK_DIR = "/tmp"
+
+COOL_DOWN_S = 90.0
+"""A domain claimed or released less than this long ago [s] is taken only when no other is
+free: nodes of an ended run stay listed on its domain until their DDS lease runs out (about
+20 s after a SIGKILL), and the next run there would see them and refuse to start."""
 
 _held: dict[int, int] = {}
 """domain -> locked file descriptor, kept open for the life of this process."""
@@ -70,21 +76,49 @@ def try_lock(domain: int) -> bool:
         os.close(fd)
         return False
     _held[domain] = fd
+    _touch(path)
     return True
+
+
+def _touch(path: str) -> None:
+    """Mark ``path``'s domain as used now (its mtime: see :data:`COOL_DOWN_S`)."""
+    try:
+        os.utime(path)
+    except OSError:
+        pass
+
+
+def recently_used(domain: int, now: float | None = None) -> bool:
+    """Whether ``domain`` was claimed or released less than :data:`COOL_DOWN_S` ago."""
+    try:
+        mtime = os.stat(lock_path(domain)).st_mtime
+    except OSError:
+        return False
+    return (time.time() if now is None else now) - mtime < COOL_DOWN_S
 
 
 def release(domain: int) -> None:
     """Give up this process's lock of ``domain`` (it ends with the process anyway)."""
     fd = _held.pop(domain, None)
     if fd is not None:
+        _touch(lock_path(domain))
         os.close(fd)
+
+
+@atexit.register
+def _release_all() -> None:
+    for d in list(_held):
+        release(d)
 
 
 def claim_free_domain(domains: Sequence[int], seed: int | None = None) -> int:
     """Lock a free domain of ``domains``, tried in a random order (two runs started at
-    the same moment then rarely try the same one first). Raises :class:`DomainError`."""
+    the same moment then rarely try the same one first), those not used for
+    :data:`COOL_DOWN_S` first. Raises :class:`DomainError`."""
     order = list(domains)
     random.Random(os.getpid() ^ time.time_ns() if seed is None else seed).shuffle(order)
+    now = time.time()
+    order.sort(key=lambda d: recently_used(d, now))  # stable: random within each group
     for d in order:
         if try_lock(d):
             return d
