@@ -28,10 +28,12 @@ from crane_control.csvlog.paramlog import (
     format_value,
     params_yaml,
 )
-from crane_control.csvlog.runlog import RunLog, validate_settings
+from crane_control.csvlog.runlog import RunLog
 from crane_control.csvlog.seqtrack import SeqTracker
+from crane_control.csvlog.settings import SCHEMA as LOGGER_SCHEMA
 from crane_control.laws import LAW_IDS, LAW_NAMES
 from crane_msgs_py.controller_state import CONTROLLER_STATE_HEADER as HEADER
+from crane_msgs_py.runtime.schema import by_name, check_values
 
 APDSMC = (*HEADER, "s_mps", "int_s_m", "P_hat_1_kg", "P_hat_2_n", "P_hat_3_ns2pm2")
 LQR = HEADER
@@ -557,15 +559,18 @@ def test_parameter_values_are_written_unambiguously(value, text):
 
 
 @pytest.mark.parametrize(
-    "values, bad",
+    "values, reason",
     [
         ({"flush_period": 0.1, "duration": 0.0, "fsync_period": 1.0}, ""),
-        ({"flush_period": 0.0}, "flush_period"),
-        ({"duration": -1.0}, "duration"),
-        ({"fsync_period": math.nan}, "fsync_period"),
-        ({"snapshot_timeout": -2.0}, "snapshot_timeout"),
+        ({"snapshot_nodes": ("crane_driver",), "output_dir": "runs/a"}, ""),
+        ({"flush_period": 0.0}, "flush_period must be >= 0.001 and <= 10 s, got 0.0"),
+        ({"duration": -1.0}, "duration must be >= 0 and <= 1e+06 s, got -1.0"),
+        ({"fsync_period": math.nan}, "fsync_period must be finite [s], got nan"),
+        ({"snapshot_timeout": -2.0}, "snapshot_timeout must be >= 0 and <= 600 s, got -2.0"),
+        ({"duration": 5}, "duration must be a floating-point number [s] (write 5.0), got 5"),
+        ({"snapshot_nodes": "crane_sim"}, "snapshot_nodes must be a list of strings"),
     ],
 )
-def test_settings_are_validated_with_a_reason(values, bad):
-    reason = validate_settings(values)
-    assert (bad in reason) if bad else reason == ""
+def test_settings_are_validated_by_the_loggers_schema_with_a_reason(values, reason):
+    got = check_values(by_name(LOGGER_SCHEMA), values)
+    assert got.startswith(reason) if reason else got == "", got

@@ -1,23 +1,46 @@
 """The docs' parameter tables are printed from the schemas (crane_control.paramdoc), and the
-table in docs/controller.md is exactly the controller's schema."""
+tables in docs/controller.md, docs/sim.md and docs/logger.md are exactly the nodes' schemas."""
 
 from __future__ import annotations
 
 import subprocess
 import sys
 
+import pytest
+
 from crane_control.controller_params import SCHEMA
+from crane_control.csvlog.settings import SCHEMA as LOGGER_SCHEMA
 from crane_control.paramdoc import begin_marker, main, section, table, updated
 from crane_msgs_py.runtime.schema import markdown_table
+from crane_sim.settings import SCHEMA as SIM_SCHEMA
 
 from helpers import ROOT
 
 
-def test_the_controller_table_in_the_docs_is_the_schemas():
-    text = (ROOT / "docs" / "controller.md").read_text()
-    assert section(text, "controller") == table("controller"), (
-        "docs/controller.md is stale: run python -m crane_control.paramdoc controller "
-        "--update docs/controller.md"
+@pytest.mark.parametrize(
+    "node, page", [("controller", "controller.md"), ("sim", "sim.md"), ("logger", "logger.md")]
+)
+def test_each_nodes_table_in_the_docs_is_its_schemas(node, page):
+    text = (ROOT / "docs" / page).read_text()
+    assert section(text, node) == table(node), (
+        f"docs/{page} is stale: run python -m crane_control.paramdoc {node} --update docs/{page}"
+    )
+
+
+def test_the_sim_and_logger_tables_are_their_schemas_row_by_row():
+    for node, schema in (("sim", SIM_SCHEMA), ("logger", LOGGER_SCHEMA)):
+        rows = table(node).splitlines()[2:]
+        assert [r.split("`")[1] for r in rows] == [p.name for p in schema], node
+    sim = {r.split("`")[1]: r for r in table("sim").splitlines()[2:]}
+    assert sim["cable_length"].startswith("| `cable_length` | double | 0.75 | m | [0.05, 20] |")
+    assert sim["lockstep_steps"].startswith(
+        "| `lockstep_steps` | int | 0 | steps | [0, 2147483647] |"
+    )
+    assert sim["mode"].endswith("(read-only) |")
+    logger = {r.split("`")[1]: r for r in table("logger").splitlines()[2:]}
+    assert logger["output_dir"].startswith('| `output_dir` | string | `""` |  |  |')
+    assert logger["snapshot_nodes"].startswith(
+        "| `snapshot_nodes` | string_array | [`crane_sim`, `crane_controller`] |"
     )
 
 
@@ -50,7 +73,8 @@ def test_update_rewrites_only_the_marked_block(tmp_path):
 
 def test_bad_input_is_one_error_line_and_exit_2(tmp_path, capsys):
     assert main(["driverr"]) == 2
-    assert capsys.readouterr().err == "error: unknown node 'driverr': one of controller\n"
+    err = capsys.readouterr().err
+    assert err == "error: unknown node 'driverr': one of controller, sim, logger\n"
     plain = tmp_path / "plain.md"
     plain.write_text("no markers here\n")
     assert main(["controller", "--update", str(plain)]) == 2
@@ -62,12 +86,13 @@ def test_bad_input_is_one_error_line_and_exit_2(tmp_path, capsys):
     assert main([]) == 2
 
 
-def test_python_m_paramdoc_prints_the_table():
+@pytest.mark.parametrize("node", ["controller", "sim", "logger"])
+def test_python_m_paramdoc_prints_the_table(node):
     r = subprocess.run(
-        [sys.executable, "-m", "crane_control.paramdoc", "controller"],
+        [sys.executable, "-m", "crane_control.paramdoc", node],
         capture_output=True,
         text=True,
         timeout=60,
     )
     assert r.returncode == 0, r.stderr
-    assert r.stdout == table("controller")
+    assert r.stdout == table(node)

@@ -73,7 +73,7 @@ def test_a_wildcard_section_must_hold_names_every_node_declares(tmp_path):
     assert len(errs) == 2
 
 
-# --- values: the controller's schema, before a run -------------------------------------------
+# --- values: the nodes' schemas, before a run ---------------------------------------------
 
 
 def controller_file(tmp_path, body: str):
@@ -126,6 +126,41 @@ def controller_file(tmp_path, body: str):
 def test_a_value_the_schema_refuses_is_found_with_the_nodes_reason(tmp_path, body, reason):
     f = controller_file(tmp_path, body)
     assert check_files([f]) == [f"{f}: crane_controller: {reason}"]
+
+
+@pytest.mark.parametrize(
+    "text, error",
+    [
+        (
+            "crane_sim:\n  ros__parameters:\n    cable_length: 0.0\n",
+            "crane_sim: cable_length must be >= 0.05 and <= 20 m, got 0.0",
+        ),
+        (
+            "crane_sim:\n  ros__parameters:\n    payload_mass: 2\n",
+            "crane_sim: payload_mass must be a floating-point number [kg] (write 2.0), got 2",
+        ),
+        (
+            "crane_sim:\n  ros__parameters:\n    mode: fast\n",
+            "crane_sim: unknown mode 'fast': choose one of realtime, lockstep",
+        ),
+        (
+            "crane_sim:\n  ros__parameters:\n    lockstep_steps: 1.5\n",
+            "crane_sim: lockstep_steps must be an integer [steps], got 1.5",
+        ),
+        (
+            "crane_logger:\n  ros__parameters:\n    flush_period: 0.0\n",
+            "crane_logger: flush_period must be >= 0.001 and <= 10 s, got 0.0",
+        ),
+        (
+            "crane_logger:\n  ros__parameters:\n    snapshot_nodes: crane_sim\n",
+            "crane_logger: snapshot_nodes must be a list of strings, got 'crane_sim'",
+        ),
+    ],
+    ids=["sim-range", "sim-int-double", "sim-choice", "sim-int", "logger-range", "logger-list"],
+)
+def test_the_simulators_and_the_loggers_values_are_checked_by_their_schemas(tmp_path, text, error):
+    f = write(tmp_path, text)
+    assert check_files([f]) == [f"{f}: {error}"]
 
 
 def test_values_of_the_right_type_are_accepted_as_rcl_reads_them(tmp_path):

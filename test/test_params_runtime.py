@@ -1,6 +1,7 @@
-"""Unknown start parameters on live nodes: each node refuses the names it does not declare,
-the in-process bringup still takes a -p without node prefix, and the pure name lists of
-crane_control.paramfiles are what the nodes really declare."""
+"""Parameters on live nodes: each node refuses the names it does not declare, the in-process
+bringup still takes a -p without node prefix, the pure name lists of crane_control.paramfiles
+are what the nodes really declare, and the simulator and the logger declare their schemas
+(the controller's: test_controller_node)."""
 
 from __future__ import annotations
 
@@ -13,12 +14,21 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from crane_control.controller_node import ControllerNode
+from crane_control.csvlog.settings import SCHEMA as LOGGER_SCHEMA
 from crane_control.driver_node import DriverNode
 from crane_control.logger_node import CraneLogger
 from crane_control.paramfiles import node_parameters
 from crane_msgs_py.runtime.executor import StartupError
 from crane_msgs_py.runtime.paramnames import RCLPY_PARAMETERS
-from crane_msgs_py.runtime.params import declared, overrides, shared_start, unknown_overrides
+from crane_msgs_py.runtime.params import (
+    declared,
+    descriptor,
+    overrides,
+    shared_start,
+    unknown_overrides,
+    value_of,
+)
+from crane_sim.settings import SCHEMA as SIM_SCHEMA
 from crane_sim.sim_node import CraneSimNode
 
 pytestmark = [pytest.mark.node, pytest.mark.timeout(120)]
@@ -136,6 +146,26 @@ def test_the_pure_name_lists_are_what_each_live_node_declares(ros_context, tmp_p
     finally:
         os.close(master)
         os.close(slave)
+
+
+@pytest.mark.parametrize("node", ["crane_sim", "crane_logger"])
+def test_every_declared_parameter_is_the_schemas_with_its_descriptor_and_default(
+    ros_context, tmp_path, monkeypatch, node
+):
+    monkeypatch.chdir(tmp_path)  # the logger's default run folder: runs/<date-time> here
+    if node == "crane_sim":
+        n, schema = CraneSimNode(context=ros_context), SIM_SCHEMA
+    else:
+        n, schema = CraneLogger(context=ros_context), LOGGER_SCHEMA
+    try:
+        assert declared(n) - RCLPY_PARAMETERS == {p.name for p in schema}
+        for p in schema:
+            assert n.describe_parameter(p.name) == descriptor(p), p.name
+            value = value_of(n.get_parameter(p.name))
+            assert value == p.default and type(value) is type(p.default), p.name
+    finally:
+        n.on_shutdown()
+        n.destroy_node()
 
 
 @pytest.mark.parametrize(

@@ -9,7 +9,7 @@ import pytest
 
 from crane_control.controller_params import PLANT, SCHEMA, SETTINGS, schema
 from crane_control.laws import LAWS
-from crane_msgs_py.runtime.schema import Param, by_name, check_values
+from crane_msgs_py.runtime.schema import Param, by_name, check_values, markdown_table
 from crane_sim.model import PARAM_RANGES, CraneParams
 
 GAIN = Param("k_p", 50.0, "N/m", "gain", 0.0, 1e4, strict_lo=True)
@@ -87,6 +87,14 @@ def test_the_description_carries_the_strict_bound_the_unit_and_an_arrays_range()
     assert GAIN.full_description() == "gain (> 0) [N/m]"
     assert VECTOR.full_description() == "diagonal (> 0) [1], each element in (0, 1e+06]"
     assert OPTION.full_description() == "tanh or sign"
+
+
+def test_an_integers_bounds_are_written_with_every_digit_and_an_empty_default_visibly():
+    steps = Param("steps", 0, "steps", "limit", 0, 2**31 - 1)
+    assert steps.range_text() == "[0, 2147483647]"
+    assert steps.check(-1) == "steps must be >= 0 and <= 2147483647 steps, got -1"
+    assert Param("t", 0.0, "s", "", 0.0, 1e6).range_text() == "[0, 1e+06]"  # doubles: %g
+    assert '| `folder` | string | `""` |' in markdown_table([Param("folder", "")])
 
 
 def test_check_values_leaves_names_outside_the_schema_to_the_caller():

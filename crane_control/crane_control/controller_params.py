@@ -8,8 +8,8 @@ node (:mod:`crane_control.controller_node`) declares exactly it, the parameter-f
 - ``law``: the active law, one of :data:`crane_control.laws.LAWS`;
 - the settings of :data:`SETTINGS` (target, travel limits, saturation, gaps, stale input);
 - ``plant.<field>`` (:data:`PLANT`): the nominal plant of the model-based laws, the fields
-  of :class:`~crane_sim.model.CraneParams` with the ranges of
-  :data:`~crane_sim.model.PARAM_RANGES`;
+  of :class:`~crane_sim.model.CraneParams` with the units, defaults and ranges of
+  :data:`~crane_sim.model.PARAMS`;
 - ``<law>.<gain>``: every gain of every law (its ``GAINS``, :func:`law_params`).
 
 Each value is checked on its own by its Param; the rules here tie values together
@@ -30,7 +30,7 @@ from crane_control.laws import LAWS
 from crane_control.laws.base import ControlLaw
 from crane_control.loop import DEFAULT_MAX_FORCE, DEFAULT_MAX_GAP, LOOP_SETTINGS
 from crane_msgs_py.runtime.schema import Param, Schema, by_name, check_values
-from crane_sim.model import PARAM_RANGES, PARAM_UNITS, CraneParams
+from crane_sim.model import PARAM_UNITS, PARAMS, CraneParams
 
 NODE_NAME = "crane_controller"
 DEFAULT_LAW = "apdsmc"
@@ -115,17 +115,11 @@ PLANT_DESCRIPTIONS = {
     "friction_k_rx": "quadratic friction coefficient k_rx of eq. (3)",
 }
 PLANT: tuple[Param, ...] = tuple(
-    Param(
-        PLANT_PREFIX + f,
-        float(getattr(CraneParams(), f)),
-        PARAM_UNITS[f],
-        f"{desc} (nominal plant of the model-based laws)",
-        *PARAM_RANGES[f],
-    )
+    PARAMS[f].renamed(PLANT_PREFIX + f, f"{desc} (nominal plant of the model-based laws)")
     for f, desc in PLANT_DESCRIPTIONS.items()
 )
-"""``plant.<field>``: the fields of :class:`~crane_sim.model.CraneParams`, with the units
-and ranges of :mod:`crane_sim.model`."""
+"""``plant.<field>``: the fields of :class:`~crane_sim.model.CraneParams`, with the units,
+defaults and ranges of :data:`crane_sim.model.PARAMS`."""
 
 
 def law_params(law_name: str, law: type[ControlLaw]) -> tuple[Param, ...]:

@@ -22,7 +22,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterDescriptor, ParameterEvent, ParameterType
+from rcl_interfaces.msg import ParameterEvent
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
@@ -33,22 +33,21 @@ from std_msgs.msg import Float64MultiArray
 
 from crane_control.csvlog.files import RunFolderError, default_run_folder
 from crane_control.csvlog.paramlog import ParamHistory, params_yaml
-from crane_control.csvlog.runlog import RunLog, validate_settings
+from crane_control.csvlog.runlog import RunLog
+from crane_control.csvlog.settings import NODE_NAME, SCHEMA
 from crane_control.laws import LAW_NAMES
 from crane_msgs_py.cdr import joint_state_stamp
 from crane_msgs_py.controller_state import CONTROLLER_STATE_HEADER, RecordDecoder
 from crane_msgs_py.convert import stamp_to_seconds
 from crane_msgs_py.qos import DIAGNOSTICS_QOS, LOGGING_QOS, RECORD_QOS
 from crane_msgs_py.runtime.executor import StartupError, run_nodes
-from crane_msgs_py.runtime.params import LiveParameters, float_descriptor, string_descriptor
+from crane_msgs_py.runtime.params import LiveParameters
 from crane_msgs_py.topics import (
     CONTROLLER_STATE,
     DIAGNOSTICS,
     JOINT_STATES,
     PARAMETER_EVENTS,
 )
-
-NODE_NAME = "crane_logger"
 
 SNAPSHOT_POLL_S = 0.1
 """How often the parameter snapshot checks its pending requests [s]."""
@@ -96,70 +95,15 @@ class _Remote:
 class CraneLogger(Node):
     """Writes the run folder: ``log.csv``, ``events.csv``, ``params.yaml``, ``summary.json``.
 
-    Parameters (all read-only: they shape the run folder, set them at start):
-    ``output_dir`` (the run folder to create; "" = ``runs/<date-time>``), ``flush_period``
-    [s], ``fsync_period`` [s], ``duration`` [s] (0 = until stopped), ``snapshot_nodes``,
-    ``snapshot_timeout`` [s], ``diagnostics_period`` [s].
+    Parameters: the schema of :mod:`crane_control.csvlog.settings` (all read-only: they
+    shape the run folder, set them at start).
     """
 
     def __init__(self, **kwargs) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        self.params = LiveParameters(self, validate=validate_settings, apply=lambda _v: None)
+        self.params = LiveParameters(self, validate=lambda _v: "", apply=lambda _v: None)
         p = self.params
-        p.declare(
-            "output_dir",
-            "",
-            string_descriptor(
-                "run folder to create (must not exist); empty: runs/<YYYYmmdd-HHMMSS>",
-                read_only=True,
-            ),
-        )
-        p.declare(
-            "flush_period",
-            0.1,
-            float_descriptor(
-                "rows are written to disk at least this often", "s", 0.001, 10.0, True
-            ),
-        )
-        p.declare(
-            "fsync_period",
-            1.0,
-            float_descriptor(
-                "log.csv is fsynced this often (0: only at close)", "s", 0.0, 3600.0, True
-            ),
-        )
-        p.declare(
-            "duration",
-            0.0,
-            float_descriptor(
-                "finish by itself after this much record time, not interrupted (0: until stopped)",
-                "s",
-                0.0,
-                1.0e6,
-                True,
-            ),
-        )
-        p.declare(
-            "snapshot_nodes",
-            ["crane_sim", "crane_controller"],
-            ParameterDescriptor(
-                type=ParameterType.PARAMETER_STRING_ARRAY,
-                description="nodes whose parameters are written to params.yaml at start",
-                read_only=True,
-            ),
-        )
-        p.declare(
-            "snapshot_timeout",
-            10.0,
-            float_descriptor(
-                "longest wait for the snapshot nodes to answer", "s", 0.0, 600.0, True
-            ),
-        )
-        p.declare(
-            "diagnostics_period",
-            1.0,
-            float_descriptor("period of the /diagnostics status", "s", 0.1, 60.0, True),
-        )
+        p.declare_schema(SCHEMA)
         p.refuse_unknown_overrides()  # before the run folder is created
         folder = str(p.get("output_dir")) or str(default_run_folder())
         try:

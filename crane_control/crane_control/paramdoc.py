@@ -4,6 +4,8 @@
 
     python -m crane_control.paramdoc controller                            # print the table
     python -m crane_control.paramdoc controller --update docs/controller.md  # rewrite it there
+    python -m crane_control.paramdoc sim --update docs/sim.md
+    python -m crane_control.paramdoc logger --update docs/logger.md
 
 In a docs page the table sits between the markers of :func:`begin_marker` and
 :data:`END_MARKER`; ``--update`` replaces what is between them, and ``test_paramdoc``
@@ -25,7 +27,23 @@ def _controller() -> Schema:
     return SCHEMA
 
 
-SCHEMAS: dict[str, Callable[[], Schema]] = {"controller": _controller}
+def _sim() -> Schema:
+    from crane_sim.settings import SCHEMA
+
+    return SCHEMA
+
+
+def _logger() -> Schema:
+    from crane_control.csvlog.settings import SCHEMA
+
+    return SCHEMA
+
+
+SCHEMAS: dict[str, Callable[[], Schema]] = {
+    "controller": _controller,
+    "sim": _sim,
+    "logger": _logger,
+}
 """{name on the command line: the node's schema}."""
 
 END_MARKER = "<!-- /paramdoc -->"

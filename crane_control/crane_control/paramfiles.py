@@ -9,18 +9,17 @@ at the files before the run finds it. That is :func:`check_files`::
 
     python -m crane_control.paramfiles params/testbed.yaml my.yaml   # exit 2 + one line each
 
-Each node's names come from the table it declares from
-(:func:`crane_control.controller_params.parameter_names`,
-:func:`crane_sim.settings.parameter_names`, :func:`crane_control.driver_config.parameter_names`);
-the logger declares its few parameters inline, so they are listed here
-(:data:`LOGGER_PARAMETERS`). ``test_params_runtime`` holds every list equal to what the
-live node declares.
+Each node's names and values come from the schema it declares
+(:data:`crane_control.controller_params.SCHEMA`, :data:`crane_sim.settings.SCHEMA`,
+:data:`crane_control.csvlog.settings.SCHEMA`), the driver's names from its table
+(:func:`crane_control.driver_config.parameter_names`); ``test_params_runtime`` holds every
+list equal to what the live node declares.
 
-The values of a node that declares from a schema (:func:`node_schemas`: the controller)
-are checked too, each on its own, with the node's own reason (:meth:`Param.check` as a
-ROS value: ``k_p: 50`` is an integer, refused for a double; ``use_sign: 1.0`` is not a
-boolean). Rules that tie several values together (the target within the travel limits)
-are left to the node, which sees every file and ``-p`` merged.
+The values of a node that declares from a schema (:func:`node_schemas`) are checked too,
+each on its own, with the node's own reason (:meth:`Param.check` as a ROS value:
+``k_p: 50`` is an integer, refused for a double; ``use_sign: 1.0`` is not a boolean).
+Rules that tie several values together (the target within the travel limits, the
+disturbance window) are left to the node, which sees every file and ``-p`` merged.
 """
 
 from __future__ import annotations
@@ -33,22 +32,10 @@ from pathlib import Path
 import yaml
 
 from crane_control import controller_params, driver_config
+from crane_control.csvlog import settings as logger_settings
 from crane_msgs_py.runtime.paramnames import RCLPY_PARAMETERS, suggestion, unknown_parameter
 from crane_msgs_py.runtime.schema import Param, by_name
-from crane_sim import settings
-
-LOGGER_PARAMETERS = frozenset(
-    {
-        "output_dir",
-        "flush_period",
-        "fsync_period",
-        "duration",
-        "snapshot_nodes",
-        "snapshot_timeout",
-        "diagnostics_period",
-    }
-)
-"""What ``crane_logger`` declares (crane_control.logger_node.CraneLogger)."""
+from crane_sim import settings as sim_settings
 
 WILDCARD = "/**"
 
@@ -57,8 +44,8 @@ def node_parameters() -> dict[str, frozenset[str]]:
     """{node name: every parameter name it declares, rclpy's own included}."""
     own = {
         controller_params.NODE_NAME: controller_params.parameter_names(),
-        "crane_sim": settings.parameter_names(),
-        "crane_logger": LOGGER_PARAMETERS,
+        sim_settings.NODE_NAME: sim_settings.parameter_names(),
+        logger_settings.NODE_NAME: logger_settings.parameter_names(),
         "crane_driver": driver_config.parameter_names(),
     }
     return {node: names | RCLPY_PARAMETERS for node, names in own.items()}
@@ -66,7 +53,11 @@ def node_parameters() -> dict[str, frozenset[str]]:
 
 def node_schemas() -> dict[str, dict[str, Param]]:
     """{node name: {parameter name: Param}} for the nodes that declare from a schema."""
-    return {controller_params.NODE_NAME: by_name(controller_params.SCHEMA)}
+    return {
+        controller_params.NODE_NAME: by_name(controller_params.SCHEMA),
+        sim_settings.NODE_NAME: by_name(sim_settings.SCHEMA),
+        logger_settings.NODE_NAME: by_name(logger_settings.SCHEMA),
+    }
 
 
 class _RclLoader(yaml.SafeLoader):

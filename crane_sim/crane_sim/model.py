@@ -30,6 +30,8 @@ import math
 from dataclasses import dataclass, fields, replace
 from typing import NamedTuple
 
+from crane_msgs_py.runtime.schema import Param
+
 G_STANDARD = 9.81
 """Gravitational acceleration used by the paper [m/s^2]."""
 
@@ -121,28 +123,27 @@ PARAM_RANGES = {
 nodes declare the same ranges as their parameters' ``floating_point_range``."""
 
 
-def check_range(name: str, v: object, unit: str, lo: float, hi: float) -> str:
-    """Reason ``v`` is not a finite number in [lo, hi] (in ``unit``), or "". The one
-    wording of the suite's range errors (the simulator's settings use it too)."""
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        return f"{name} must be a number [{unit}], got {v!r}"
-    if not math.isfinite(v):
-        return f"{name} must be finite [{unit}], got {v!r}"
-    if not lo <= v <= hi:
-        return f"{name} must be >= {lo:g} and <= {hi:g} {unit}, got {v!r}"
-    return ""
+PARAMS: dict[str, Param] = {
+    name: Param(name, float(getattr(CraneParams(), name)), unit, "", *PARAM_RANGES[name])
+    for name, unit in PARAM_UNITS.items()
+}
+"""Each physical parameter as a schema :class:`~crane_msgs_py.runtime.schema.Param`: its
+unit, default and range (the nodes declare them with their own descriptions,
+``crane_sim.settings``, ``crane_control.controller_params``)."""
 
 
 def validate_params(values: dict[str, float]) -> str:
     """Check a (possibly partial) set of crane parameters by name.
 
     Returns a reason a user can act on (``"cable_length must be >= 0.05 and <= 20 m, got
-    0.0"``), or "" when every given value is acceptable. Unknown names are reported too.
+    0.0"``: the schema's wording, :meth:`Param.check`), or "" when every given value is
+    acceptable. Unknown names are reported too.
     """
     for name, v in values.items():
-        if name not in PARAM_UNITS:
+        p = PARAMS.get(name)
+        if p is None:
             return f"unknown crane parameter '{name}'"
-        reason = check_range(name, v, PARAM_UNITS[name], *PARAM_RANGES[name])
+        reason = p.check(v)
         if reason:
             return reason
     return ""

@@ -2,7 +2,7 @@
 
 A thin wrapper around :class:`crane_sim.plant.Plant`: it turns ``force_command`` messages
 into held commands, decides when to step, and publishes ``joint_states`` (and ``/clock`` in
-lock-step mode) per the contract of ``crane_msgs_py``. Its parameters are the tables of
+lock-step mode) per the contract of ``crane_msgs_py``. Its parameters are the schema of
 :mod:`crane_sim.settings`; what it reports on ``/diagnostics`` is
 :class:`crane_sim.sim_diagnostics.SimDiagnostics`'.
 
@@ -47,12 +47,7 @@ from std_srvs.srv import Trigger
 from crane_msgs_py.convert import JointStateWriter, nanoseconds_to_stamp
 from crane_msgs_py.qos import CLOCK_QOS, CONTROL_QOS, DIAGNOSTICS_QOS
 from crane_msgs_py.runtime.executor import PolledSubscription, StartupError, main_for
-from crane_msgs_py.runtime.params import (
-    LiveParameters,
-    float_descriptor,
-    int_descriptor,
-    string_descriptor,
-)
+from crane_msgs_py.runtime.params import LiveParameters
 from crane_msgs_py.topics import (
     CLOCK,
     DIAGNOSTICS,
@@ -60,7 +55,6 @@ from crane_msgs_py.topics import (
     JOINT_STATES,
     LOCKSTEP_T0_NS,
 )
-from crane_sim.model import PARAM_RANGES, PARAM_UNITS, CraneParams
 from crane_sim.pacing import (
     CATCH_UP_STEPS_PER_TICK,
     EVENT_LATENCY_S,
@@ -70,7 +64,7 @@ from crane_sim.pacing import (
     SettleGate,
 )
 from crane_sim.plant import Plant
-from crane_sim.settings import CRANE_DESCRIPTIONS, SETTINGS, Setting, validate_settings
+from crane_sim.settings import NODE_NAME, SCHEMA, validate_settings
 from crane_sim.sim_diagnostics import LockstepView, SimDiagnostics
 
 START_POLL_NS = 10_000_000
@@ -92,18 +86,6 @@ FINAL_ACK_TIMEOUT_S = 0.1
 """How long on_shutdown waits for subscribers to acknowledge the final sample [s]."""
 
 
-def _setting_descriptor(spec: Setting):
-    """The ROS descriptor of one row of :data:`crane_sim.settings.SETTINGS`."""
-    text = spec.description
-    if spec.name.startswith("initial_"):
-        text += "; used from the next reset"
-    if isinstance(spec.default, str):
-        return string_descriptor(text, spec.choices, read_only=spec.read_only)
-    if isinstance(spec.default, int):
-        return int_descriptor(text, spec.unit, int(spec.lo), int(spec.hi), spec.read_only)
-    return float_descriptor(text, spec.unit, spec.lo, spec.hi, spec.read_only)
-
-
 class CraneSimNode(Node):
     """The simulated crane plant (node name ``crane_sim``).
 
@@ -114,7 +96,7 @@ class CraneSimNode(Node):
     """
 
     def __init__(self, **kwargs) -> None:
-        super().__init__("crane_sim", **kwargs)
+        super().__init__(NODE_NAME, **kwargs)
         self.finished = False
         self._values: dict[str, object] = {}
         self._plant: Plant | None = None
@@ -190,17 +172,7 @@ class CraneSimNode(Node):
     # --- parameters -----------------------------------------------------------------------
 
     def _declare_parameters(self) -> None:
-        d = CraneParams()
-        declare = self.params.declare
-        for name, text in CRANE_DESCRIPTIONS.items():
-            lo, hi = PARAM_RANGES[name]
-            declare(
-                name,
-                float(getattr(d, name)),
-                float_descriptor(f"{text}; live", PARAM_UNITS[name], lo, hi),
-            )
-        for spec in SETTINGS:
-            declare(spec.name, spec.default, _setting_descriptor(spec))
+        self.params.declare_schema(SCHEMA)
         self.params.refuse_unknown_overrides()
 
     def _validate(self, proposed: dict[str, object]) -> str:

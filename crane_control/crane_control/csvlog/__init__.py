@@ -15,6 +15,7 @@ Modules, one concern each:
 - :mod:`~crane_control.csvlog.files`: the run folder, whole-line and atomic writes;
 - :mod:`~crane_control.csvlog.paramlog`: ``params.yaml`` and ``events.csv``;
 - :mod:`~crane_control.csvlog.runlog`: the run log that ties them together, and the summary.
+- :mod:`~crane_control.csvlog.settings`: the node's parameters (its schema).
 
 Run folder (``output_dir``, created by :class:`~crane_control.csvlog.runlog.RunLog`, never
 reused):

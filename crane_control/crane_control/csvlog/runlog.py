@@ -36,22 +36,6 @@ class _Part:
     laws: set[str] = field(default_factory=set)
 
 
-def validate_settings(values: Mapping[str, object]) -> str:
-    """Reason a logger setting is unacceptable, or "" (used by the node at start)."""
-    for name, lo in (("flush_period", 0.001), ("fsync_period", 0.0), ("duration", 0.0)):
-        if name in values:
-            v = values[name]
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                return f"{name} must be a finite number of seconds, got {v!r}"
-            if v < lo:
-                return f"{name} must be >= {lo:g} s, got {v!r}"
-    if "snapshot_timeout" in values:
-        v = values["snapshot_timeout"]
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not v >= 0.0:
-            return f"snapshot_timeout must be >= 0 s, got {v!r}"
-    return ""
-
-
 class RunLog:
     """The run folder and everything written into it.
 

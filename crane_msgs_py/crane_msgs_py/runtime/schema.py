@@ -125,8 +125,8 @@ class Param:
             return "one of " + ", ".join(str(c) for c in self.choices)
         if self.lo is None and self.hi is None:
             return ""
-        lo = "-inf" if self.lo is None else f"{self.lo:g}"
-        hi = "inf" if self.hi is None else f"{self.hi:g}"
+        lo = "-inf" if self.lo is None else self._number(self.lo)
+        hi = "inf" if self.hi is None else self._number(self.hi)
         opening = "(" if self.strict_lo or self.lo is None else "["
         closing = ")" if self.hi is None else "]"
         return f"{opening}{lo}, {hi}{closing}" + (" each" if self.is_array else "")
@@ -204,12 +204,17 @@ class Param:
             return f"{name} must be {self._bounds()}, got {v!r}"
         return self._check_choice(name, v)
 
+    def _number(self, v: float) -> str:
+        """A bound as text: ``1e+04`` for a double, every digit for an int
+        (``2147483647``, not ``2.14748e+09``)."""
+        return str(int(v)) if self.element_type == "int" else f"{v:g}"
+
     def _bounds(self) -> str:
         parts = []
         if self.lo is not None:
-            parts.append(f"{'>' if self.strict_lo else '>='} {self.lo:g}")
+            parts.append(f"{'>' if self.strict_lo else '>='} {self._number(self.lo)}")
         if self.hi is not None:
-            parts.append(f"<= {self.hi:g}")
+            parts.append(f"<= {self._number(self.hi)}")
         return " and ".join(parts) + (f" {self.unit}" if self.unit else "")
 
     def _check_choice(self, name: str, v: object) -> str:
@@ -264,7 +269,7 @@ def _cell(value: object) -> str:
     if isinstance(value, tuple):
         return "[" + ", ".join(_cell(v) for v in value) + "]"
     if isinstance(value, str):
-        return f"`{value}`"
+        return f"`{value}`" if value else '`""`'  # an empty string, visibly
     return str(value)
 
 
