@@ -735,3 +735,72 @@ def test_nodes_joining_and_live_tuning_do_not_stall_the_armed_driver(rig, start_
     assert diag.get("publish_dropped", "0") == "0" == diag.get("publish_errors", "0"), why
     assert r.tb.status()["armed"], why
     assert "stale input" not in ctl.output(), why
+
+
+# --- the parameters on the live node (in-process, on a private pty) ---------------------------
+
+
+def _driver_on_a_pty(ros_context, **values):
+    """A DriverNode built in this process on a fresh pty of its own; (node, pty fds)."""
+    from rclpy.parameter import Parameter
+
+    from crane_control.driver_node import DriverNode
+
+    master, slave = os.openpty()
+    overrides = {"serial_port": os.ttyname(slave), "realtime_priority": 0, **values}
+    try:
+        node = DriverNode(
+            context=ros_context,
+            parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()],
+        )
+    except BaseException:
+        os.close(master)
+        os.close(slave)
+        raise
+    return node, (master, slave)
+
+
+def _stop_driver(node, fds) -> None:
+    try:
+        node.on_shutdown()
+        node.destroy_node()
+    finally:
+        for fd in fds:
+            os.close(fd)
+
+
+def test_every_declared_driver_parameter_is_the_schemas_with_its_descriptor(ros_context):
+    from crane_control.driver_config import SCHEMA
+    from crane_msgs_py.runtime.paramnames import RCLPY_PARAMETERS
+    from crane_msgs_py.runtime.params import declared, descriptor, ros_value, value_of
+
+    node, fds = _driver_on_a_pty(ros_context)
+    try:
+        assert declared(node) - RCLPY_PARAMETERS == {p.name for p in SCHEMA}
+        for p in SCHEMA:
+            assert node.describe_parameter(p.name) == descriptor(p), p.name
+            if p.name not in ("serial_port", "realtime_priority"):  # given above
+                assert value_of(node.get_parameter(p.name)) == ros_value(p), p.name
+        sign = node.describe_parameter("trolley_sign").integer_range[0]
+        assert (sign.from_value, sign.to_value, sign.step) == (-1, 1, 2)  # rqt: -1 or +1
+        assert node.describe_parameter("transport").read_only
+        assert not node.describe_parameter("command_grace").read_only
+    finally:
+        _stop_driver(node, fds)
+
+
+@pytest.mark.parametrize(
+    "values, reason",
+    [
+        ({"trolley_sign": 0}, "parameter 'trolley_sign': trolley_sign must be -1 or 1, got 0"),
+        ({"command_grace": -0.5}, "command_grace must be >= 0 and <= 10 s, got -0.5"),
+        ({"serial_port": ""}, "serial_port must not be empty"),
+        ({"travel_min": 1.0, "travel_max": 0.5}, "travel_min must be < travel_max"),
+    ],
+)
+def test_a_bad_start_value_stops_the_driver_with_the_schemas_reason(ros_context, values, reason):
+    from crane_msgs_py.runtime.executor import StartupError
+
+    with pytest.raises(StartupError) as e:
+        _stop_driver(*_driver_on_a_pty(ros_context, **values))
+    assert reason in str(e.value)

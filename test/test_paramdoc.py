@@ -1,11 +1,13 @@
 """The docs' parameter tables are printed from the schemas (crane_control.paramdoc), and the
-table in docs/controller.md is exactly the controller's schema."""
+tables in docs/controller.md and docs/driver.md are exactly the controller's and the driver's
+schemas."""
 
 from __future__ import annotations
 
 import subprocess
 import sys
 
+from crane_control import driver_config
 from crane_control.controller_params import SCHEMA
 from crane_control.paramdoc import begin_marker, main, section, table, updated
 from crane_msgs_py.runtime.schema import markdown_table
@@ -19,6 +21,21 @@ def test_the_controller_table_in_the_docs_is_the_schemas():
         "docs/controller.md is stale: run python -m crane_control.paramdoc controller "
         "--update docs/controller.md"
     )
+
+
+def test_the_driver_table_in_the_docs_is_the_schemas():
+    text = (ROOT / "docs" / "driver.md").read_text()
+    assert section(text, "driver") == table("driver"), (
+        "docs/driver.md is stale: run python -m crane_control.paramdoc driver "
+        "--update docs/driver.md"
+    )
+    rows = table("driver").splitlines()[2:]
+    assert [r.split("`")[1] for r in rows] == [p.name for p in driver_config.SCHEMA]
+    by_name = {r.split("`")[1]: r for r in rows}
+    assert by_name["command_grace"].startswith("| `command_grace` | double | 0.5 | s | [0, 10] |")
+    assert by_name["trolley_sign"].startswith("| `trolley_sign` | int | 1 | 1 | one of -1, 1 |")
+    assert by_name["transport"].endswith("(read-only) |")
+    assert by_name["counts_per_metre"].endswith("(only while disarmed) |")
 
 
 def test_the_table_has_one_row_per_parameter_with_type_default_and_range():
@@ -50,7 +67,7 @@ def test_update_rewrites_only_the_marked_block(tmp_path):
 
 def test_bad_input_is_one_error_line_and_exit_2(tmp_path, capsys):
     assert main(["driverr"]) == 2
-    assert capsys.readouterr().err == "error: unknown node 'driverr': one of controller\n"
+    assert capsys.readouterr().err == "error: unknown node 'driverr': one of controller, driver\n"
     plain = tmp_path / "plain.md"
     plain.write_text("no markers here\n")
     assert main(["controller", "--update", str(plain)]) == 2

@@ -128,6 +128,35 @@ def test_a_value_the_schema_refuses_is_found_with_the_nodes_reason(tmp_path, bod
     assert check_files([f]) == [f"{f}: crane_controller: {reason}"]
 
 
+@pytest.mark.parametrize(
+    "body, reason",
+    [
+        (
+            "    max_force: 50\n",
+            "max_force must be a floating-point number [N] (write 50.0), got 50",
+        ),
+        ("    trolley_sign: 0\n", "trolley_sign must be -1 or 1, got 0"),
+        ("    command_grace: -0.1\n", "command_grace must be >= 0 and <= 10 s, got -0.1"),
+        ("    counts_per_metre: 80000\n", "counts_per_metre must be a floating-point number"),
+        ("    transport: tcp\n", "unknown transport 'tcp': choose one of serial, udp"),
+        ("    udp_port: 0\n", "udp_port must be >= 1 and <= 65535 port, got 0"),
+    ],
+    ids=lambda v: v.split(":")[0].strip() if v.endswith("\n") else None,
+)
+def test_a_driver_value_its_schema_refuses_is_found_with_the_drivers_reason(
+    tmp_path, body, reason
+):
+    f = tmp_path / "testbed.yaml"
+    f.write_text("crane_driver:\n  ros__parameters:\n" + body)
+    (err,) = check_files([f])
+    assert err.startswith(f"{f}: crane_driver: {reason}"), err
+    good = (
+        "    max_force: 50.0\n    trolley_sign: -1\n    transport: udp\n    command_grace: 0.0\n"
+    )
+    f.write_text("crane_driver:\n  ros__parameters:\n" + good)
+    assert check_files([f]) == []
+
+
 def test_values_of_the_right_type_are_accepted_as_rcl_reads_them(tmp_path):
     f = controller_file(
         tmp_path,

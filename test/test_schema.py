@@ -66,7 +66,7 @@ def test_an_array_is_checked_for_its_length_and_every_element():
     assert VECTOR.check([1.0, 2.0, 3.0]) == "" and VECTOR.check((1.0, 2.0, 3.0)) == ""
     assert VECTOR.check([1.0, 2.0]) == "sigma must have 3 elements [1], got 2"
     assert VECTOR.check(20.0) == "sigma must be a list of 3 numbers [1], got 20.0"
-    assert VECTOR.check([1.0, 0.0, 3.0]) == "sigma must be > 0 and <= 1e+06 1, got 0.0"
+    assert VECTOR.check([1.0, 0.0, 3.0]) == "sigma must be > 0 and <= 1e+06, got 0.0"
     assert VECTOR.check([1.0, math.nan, 3.0]).startswith("sigma must be finite")
     assert Param("names", ("a",), length=0).check(["a", "b", "c"]) == ""
 
@@ -75,6 +75,20 @@ def test_a_string_must_be_one_of_the_choices():
     assert CHOICE.check("apdsmc") == ""
     assert CHOICE.check("magic") == "unknown law 'magic': choose one of apdsmc, pd"
     assert CHOICE.check(3) == "law must be a string, got 3"
+
+
+def test_a_number_with_choices_names_them_and_an_int_bound_is_written_exactly():
+    sign = Param("trolley_sign", 1, "1", "direction", choices=(-1, 1))
+    assert sign.check(1) == "" and sign.check(-1) == ""
+    assert sign.check(0) == "trolley_sign must be -1 or 1, got 0"
+    assert Param("n", 1, choices=(1, 2, 4)).check(3) == "n must be 1, 2 or 4, got 3"
+    assert sign.range_text() == "one of -1, 1"
+    counts = Param("zero", 0, "counts", "reading", -(2**31), 2**31 - 1)
+    assert counts.range_text() == "[-2147483648, 2147483647]"
+    assert counts.check(2**31) == (
+        "zero must be >= -2147483648 and <= 2147483647 counts, got 2147483648"
+    )
+    assert Param("p", 50, "1", "priority", 0, 99).check(100) == "p must be >= 0 and <= 99, got 100"
 
 
 def test_coerce_gives_the_type_the_schema_holds():

@@ -1,142 +1,259 @@
-"""The hardware driver's parameter table and configuration, without ROS.
+"""The hardware driver's parameter schema and configuration, without ROS.
 
-:data:`DRIVER_PARAMS` is the schema of every driver parameter the core uses (unit, range,
-whether it changes the calibration); :class:`DriverConfig` holds their values, and
-:func:`validate_config` / :func:`check_param` check them with a reason a user can act on.
-The ``crane_driver`` node declares its parameters from this table (plus its read-only
-:data:`CONNECTION_PARAMS` for the link to the board); ``crane_control.paramfiles`` checks
-parameter files against :func:`parameter_names`.
+:data:`SCHEMA` is every parameter the ``crane_driver`` node declares
+(:class:`~crane_msgs_py.runtime.schema.Param` each): the read-only link to the board
+(:data:`CONNECTION`) and the core's tunables (:data:`DRIVER_PARAMS`, the fields of
+:class:`DriverConfig`). The node declares exactly it, ``crane_control.paramfiles`` checks
+parameter files against it and the table of ``docs/driver.md`` is printed from it
+(``python -m crane_control.paramdoc driver``). Each value is checked on its own by its
+Param; :func:`validate_config` and :func:`check_connection` add the rules that tie values
+together or that a range cannot say. The calibration parameters
+(:data:`CALIBRATION_PARAMS`) change what the measurements mean, so the core takes them
+only while disarmed.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, replace
+
+from crane_msgs_py.runtime.realtime import MAX_PRIORITY
+from crane_msgs_py.runtime.schema import Param, Schema, by_name
+
+NODE_NAME = "crane_driver"
 
 DEFAULT_COUNTS_PER_RADIAN = 16384.0 / (2.0 * math.pi)
 """A 4096-line quadrature encoder on the swing axis (16384 counts/rev) [counts/rad]."""
 
+DEFAULT_REALTIME_PRIORITY = 50
+"""SCHED_FIFO priority of every thread of the driver (``realtime_priority``), as
+``chrt -f 50`` would give. Refused without CAP_SYS_NICE: then a warning, and normal
+scheduling. Why: on a busy machine normal-priority threads wait for a core, and the
+watchdog's clock only starts when a force_command is handed over (docs/driver.md,
+Measured)."""
 
-@dataclass(frozen=True, slots=True)
-class DriverParam:
-    """Schema of one driver parameter; the node turns it into a ROS parameter."""
+_DISARMED = " (only while disarmed)"
+_COUNTS = (-(2**31), 2**31 - 1)
+_SIGN = (-1, 1)
 
-    name: str
-    default: float | int
-    unit: str
-    description: str
-    lo: float
-    hi: float
-    kind: str = "float"  # "float", "int" or "sign" (an int that is -1 or +1)
-    strict_lo: bool = False
-    calibration: bool = False  # changes the meaning of the measurements: only while disarmed
-
-
-DRIVER_PARAMS: tuple[DriverParam, ...] = (
-    DriverParam(
-        "counts_per_metre", 100000.0, "counts/m", "trolley encoder scale", 0.0, 1e9,
-        strict_lo=True, calibration=True,
+CONNECTION: Schema = (
+    Param(
+        "transport", "serial", "", "link to the board", choices=("serial", "udp"), read_only=True
     ),
-    DriverParam(
-        "counts_per_radian", DEFAULT_COUNTS_PER_RADIAN, "counts/rad", "swing encoder scale",
-        0.0, 1e9, strict_lo=True, calibration=True,
+    Param(
+        "serial_port",
+        "/dev/ttyUSB0",
+        "",
+        "serial device of the board (your user in group dialout)",
+        read_only=True,
     ),
-    DriverParam(
-        "trolley_zero_counts", 0, "counts", "trolley encoder reading at x = 0",
-        -(2**31), 2**31 - 1, kind="int", calibration=True,
+    Param(
+        "baud_rate",
+        921600,
+        "baud",
+        "serial speed (>= 460800 for 1 kHz frames)",
+        1,
+        20000000,
+        read_only=True,
     ),
-    DriverParam(
-        "swing_zero_counts", 0, "counts", "swing encoder reading with the payload at rest",
-        -(2**31), 2**31 - 1, kind="int", calibration=True,
+    Param(
+        "udp_host",
+        "127.0.0.1",
+        "",
+        "board address (a non-loopback one: the driver binds on all interfaces)",
+        read_only=True,
     ),
-    DriverParam(
-        "trolley_sign", 1, "1", "+1 if trolley counts grow towards +x, else -1", -1, 1,
-        kind="sign", calibration=True,
+    Param("udp_port", 50500, "port", "board UDP port", 1, 65535, read_only=True),
+    Param(
+        "udp_local_port", 0, "port", "our UDP port (0: any free port)", 0, 65535, read_only=True
     ),
-    DriverParam(
-        "swing_sign", 1, "1", "+1 if swing counts grow with theta, else -1", -1, 1,
-        kind="sign", calibration=True,
+    Param(
+        "realtime_priority",
+        DEFAULT_REALTIME_PRIORITY,
+        "1",
+        "SCHED_FIFO priority of the driver's threads (0: normal scheduling)",
+        0,
+        MAX_PRIORITY,
+        read_only=True,
     ),
-    DriverParam(
-        "force_sign", 1, "1", "+1 if a positive wire force pushes the trolley to +x, else -1",
-        -1, 1, kind="sign", calibration=True,
-    ),
-    DriverParam(
-        "velocity_cutoff_hz", 20.0, "Hz", "cutoff of the velocity low-pass", 0.0, 500.0,
-        strict_lo=True,
-    ),
-    DriverParam(
-        "command_timeout", 0.02, "s", "longest gap between force_command messages while armed",
-        0.0, 10.0, strict_lo=True,
-    ),
-    DriverParam(
-        "command_grace", 0.5, "s",
-        "after command_timeout, how long a command gap may last (0 N, still armed) before "
-        "it latches the command_timeout fault; 0: latch at command_timeout", 0.0, 10.0,
-    ),
-    DriverParam(
-        "device_timeout", 0.05, "s", "longest gap between device frames", 0.0, 10.0,
-        strict_lo=True,
-    ),
-    DriverParam("max_force", 50.0, "N", "force saturation", 0.0, 1000.0, strict_lo=True),
-    DriverParam(
-        "max_slew", 5000.0, "N/s", "largest rate of change of the applied force", 0.0, 1e7,
-        strict_lo=True,
-    ),
-    DriverParam(
-        "travel_min", -0.05, "m", "software travel limit at the x-min end", -100.0, 100.0
-    ),
-    DriverParam(
-        "travel_max", 1.05, "m", "software travel limit at the x-max end", -100.0, 100.0
-    ),
-    DriverParam(
-        "max_swing", 0.35, "rad", "swing angle beyond which an armed driver faults", 0.0,
-        math.pi / 2, strict_lo=True,
-    ),
-)  # fmt: skip
-PARAMS_BY_NAME = {p.name: p for p in DRIVER_PARAMS}
-CALIBRATION_PARAMS = frozenset(p.name for p in DRIVER_PARAMS if p.calibration)
-
-CONNECTION_PARAMS = (
-    "transport",
-    "serial_port",
-    "baud_rate",
-    "udp_host",
-    "udp_port",
-    "udp_local_port",
-    "realtime_priority",
 )
 """The node's parameters for the link to the board (read-only; not the core's)."""
+
+CONNECTION_PARAMS = tuple(p.name for p in CONNECTION)
+
+DRIVER_PARAMS: Schema = (
+    Param(
+        "counts_per_metre",
+        100000.0,
+        "counts/m",
+        "trolley encoder scale" + _DISARMED,
+        0.0,
+        1e9,
+        strict_lo=True,
+    ),
+    Param(
+        "counts_per_radian",
+        DEFAULT_COUNTS_PER_RADIAN,
+        "counts/rad",
+        "swing encoder scale" + _DISARMED,
+        0.0,
+        1e9,
+        strict_lo=True,
+    ),
+    Param(
+        "trolley_zero_counts",
+        0,
+        "counts",
+        "trolley encoder reading at x = 0" + _DISARMED,
+        *_COUNTS,
+    ),
+    Param(
+        "swing_zero_counts",
+        0,
+        "counts",
+        "swing encoder reading with the payload at rest" + _DISARMED,
+        *_COUNTS,
+    ),
+    Param(
+        "trolley_sign",
+        1,
+        "1",
+        "+1 if trolley counts grow towards +x, else -1" + _DISARMED,
+        choices=_SIGN,
+    ),
+    Param(
+        "swing_sign",
+        1,
+        "1",
+        "+1 if swing counts grow with theta, else -1" + _DISARMED,
+        choices=_SIGN,
+    ),
+    Param(
+        "force_sign",
+        1,
+        "1",
+        "+1 if a positive wire force pushes the trolley to +x, else -1" + _DISARMED,
+        choices=_SIGN,
+    ),
+    Param(
+        "velocity_cutoff_hz",
+        20.0,
+        "Hz",
+        "cutoff of the velocity low-pass",
+        0.0,
+        500.0,
+        strict_lo=True,
+    ),
+    Param(
+        "command_timeout",
+        0.02,
+        "s",
+        "armed and no force_command for this long: 0 N, still armed (a command gap)",
+        0.0,
+        10.0,
+        strict_lo=True,
+    ),
+    Param(
+        "command_grace",
+        0.5,
+        "s",
+        "after command_timeout, how long a command gap may last (0 N, still armed) before "
+        "it latches the command_timeout fault; 0: latch at command_timeout",
+        0.0,
+        10.0,
+    ),
+    Param(
+        "device_timeout",
+        0.05,
+        "s",
+        "armed and no device frame for this long: the device_timeout fault",
+        0.0,
+        10.0,
+        strict_lo=True,
+    ),
+    Param("max_force", 50.0, "N", "force saturation", 0.0, 1000.0, strict_lo=True),
+    Param(
+        "max_slew",
+        5000.0,
+        "N/s",
+        "largest rate of change of the applied force",
+        0.0,
+        1e7,
+        strict_lo=True,
+    ),
+    Param(
+        "travel_min",
+        -0.05,
+        "m",
+        "software travel limit at the x-min end: force pushing further out is blocked",
+        -100.0,
+        100.0,
+    ),
+    Param(
+        "travel_max",
+        1.05,
+        "m",
+        "software travel limit at the x-max end: force pushing further out is blocked",
+        -100.0,
+        100.0,
+    ),
+    Param(
+        "max_swing",
+        0.35,
+        "rad",
+        "swing angle beyond which an armed driver faults",
+        0.0,
+        math.pi / 2,
+        strict_lo=True,
+    ),
+)
+"""The core's tunables, in the order of :class:`DriverConfig`'s fields."""
+
+CALIBRATION_PARAMS = frozenset(
+    {
+        "counts_per_metre",
+        "counts_per_radian",
+        "trolley_zero_counts",
+        "swing_zero_counts",
+        "trolley_sign",
+        "swing_sign",
+        "force_sign",
+    }
+)
+"""Parameters that change the meaning of the measurements: refused while armed."""
+
+SCHEMA: Schema = (*CONNECTION, *DRIVER_PARAMS)
+"""Every parameter the node declares, in its order."""
+
+PARAMS_BY_NAME = by_name(DRIVER_PARAMS)
+_NOT_EMPTY = ("serial_port", "udp_host")
 
 
 def parameter_names() -> frozenset[str]:
     """Every parameter the ``crane_driver`` node declares (beside rclpy's own)."""
-    return frozenset(PARAMS_BY_NAME) | frozenset(CONNECTION_PARAMS)
+    return frozenset(p.name for p in SCHEMA)
 
 
 def check_param(name: str, value: object) -> str:
-    """Reason ``value`` is unacceptable for driver parameter ``name``, or ""."""
+    """Reason ``value`` is unacceptable for driver core parameter ``name``, or ""."""
     spec = PARAMS_BY_NAME.get(name)
     if spec is None:
         return f"unknown driver parameter '{name}'"
-    u = spec.unit
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        return f"{name} must be a number [{u}], got {value!r}"
-    if spec.kind in ("int", "sign") and not isinstance(value, int):
-        return f"{name} must be an integer [{u}], got {value!r}"
-    if not math.isfinite(value):
-        return f"{name} must be finite [{u}], got {value!r}"
-    if spec.kind == "sign":
-        return "" if value in (-1, 1) else f"{name} must be -1 or +1, got {value!r}"
-    if value < spec.lo or (spec.strict_lo and value == spec.lo) or value > spec.hi:
-        op = ">" if spec.strict_lo else ">="
-        return f"{name} must be {op} {spec.lo:g} and <= {spec.hi:g} {u}, got {value!r}"
+    return spec.check(value)
+
+
+def check_connection(values: Mapping[str, object]) -> str:
+    """What the link's ranges cannot say: a device or host name is not empty."""
+    for name in _NOT_EMPTY:
+        if name in values and values[name] == "":
+            return f"{name} must not be empty"
     return ""
 
 
 @dataclass(frozen=True, slots=True)
 class DriverConfig:
-    """Every tunable of the driver core (units in :data:`DRIVER_PARAMS`)."""
+    """Every tunable of the driver core (units and ranges in :data:`DRIVER_PARAMS`)."""
 
     counts_per_metre: float = 100000.0  # [counts/m]
     counts_per_radian: float = DEFAULT_COUNTS_PER_RADIAN  # [counts/rad]

@@ -31,7 +31,6 @@ import traceback
 from dataclasses import replace
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.logging import get_logger
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -40,23 +39,19 @@ from std_srvs.srv import Trigger
 
 from crane_control.driver_config import (
     CONNECTION_PARAMS,
-    DRIVER_PARAMS,
+    NODE_NAME,
+    PARAMS_BY_NAME,
+    SCHEMA,
     DriverConfig,
-    DriverParam,
-    check_param,
+    check_connection,
 )
 from crane_control.driver_core import GAP_ENDED, GAP_STARTED, DriverCore
 from crane_control.driver_faults import Mode
 from crane_msgs_py.convert import JointStateWriter
 from crane_msgs_py.qos import CONTROL_QOS, DIAGNOSTICS_QOS
 from crane_msgs_py.runtime.executor import BackgroundPublisher, StartupError, main_for
-from crane_msgs_py.runtime.params import (
-    LiveParameters,
-    float_descriptor,
-    int_descriptor,
-    string_descriptor,
-)
-from crane_msgs_py.runtime.realtime import MAX_PRIORITY, check_priority, request_fifo_for_process
+from crane_msgs_py.runtime.params import LiveParameters
+from crane_msgs_py.runtime.realtime import request_fifo_for_process
 from crane_msgs_py.topics import DIAGNOSTICS, FORCE_COMMAND, JOINT_STATES
 from crane_sim.testbed_link import Receiver, Sender
 from crane_sim.testbed_protocol import (
@@ -80,13 +75,6 @@ DEADLINE_SLACK = 50e-6
 MIN_WAIT = 1e-4
 """Shortest read wait [s]: a deadline already due never turns the reader into a busy loop
 (which, under SCHED_FIFO, would take a whole core)."""
-
-DEFAULT_REALTIME_PRIORITY = 50
-"""SCHED_FIFO priority of every thread of the driver (``realtime_priority``), as
-``chrt -f 50`` would give. Refused without CAP_SYS_NICE: then a warning, and normal
-scheduling. Why: on a busy machine normal-priority threads wait for a core, and the
-watchdog's clock only starts when a force_command is handed over (docs/driver.md,
-Measured)."""
 
 HEARTBEAT_PERIOD = 0.05
 """HEARTBEAT interval, sent whatever else is going on [s]."""
@@ -187,49 +175,18 @@ class SerialTransport:
 # --- the node ---------------------------------------------------------------------------
 
 
-def _descriptor(spec: DriverParam) -> ParameterDescriptor:
-    text = spec.description + (" (only while disarmed)" if spec.calibration else "")
-    if spec.kind == "float":
-        return float_descriptor(text, spec.unit, spec.lo, spec.hi)
-    if spec.kind == "int":
-        return int_descriptor(text, spec.unit, int(spec.lo), int(spec.hi))
-    return ParameterDescriptor(  # a sign: -1 or +1 (range -1..1 in steps of 2)
-        type=ParameterType.PARAMETER_INTEGER,
-        description=text,
-        integer_range=[IntegerRange(from_value=-1, to_value=1, step=2)],
-    )
-
-
-def _check_connection(name: str, value: object) -> str:
-    if name == "transport" and value not in ("serial", "udp"):
-        return f"transport must be 'serial' or 'udp', got {value!r}"
-    if name == "udp_port" and not (isinstance(value, int) and 1 <= value <= 65535):
-        return f"{name} must be a port in 1..65535, got {value!r}"
-    if name == "udp_local_port" and not (isinstance(value, int) and 0 <= value <= 65535):
-        return f"udp_local_port must be 0 (any) or a port in 1..65535, got {value!r}"
-    if name == "baud_rate" and not (isinstance(value, int) and value > 0):
-        return f"baud_rate must be > 0, got {value!r}"
-    if name == "realtime_priority":
-        return check_priority(value)
-    if name in ("serial_port", "udp_host") and not (isinstance(value, str) and value):
-        return f"{name} must not be empty"
-    return ""
-
-
 class DriverNode(Node):
     """The hardware driver. See the module docstring; parameters in ``docs/driver.md``."""
 
     def __init__(self, **kwargs) -> None:
-        super().__init__("crane_driver", **kwargs)
+        super().__init__(NODE_NAME, **kwargs)
         self._lock = threading.Lock()
         self._core: DriverCore | None = None  # None while parameters are being declared
         self.params = LiveParameters(self, self._validate, self._apply)
-        conn = self._declare_connection()
-        values = {
-            s.name: self.params.declare(s.name, s.default, _descriptor(s)) for s in DRIVER_PARAMS
-        }
+        self.params.declare_schema(SCHEMA)
         self.params.refuse_unknown_overrides()  # before the link to the board is opened
-        config = DriverConfig(**values)  # type: ignore[arg-type]
+        conn = {p.name: self.params.get(p.name) for p in SCHEMA}
+        config = DriverConfig(**{n: conn[n] for n in PARAMS_BY_NAME})  # type: ignore[arg-type]
         reason = config.validate()
         if reason:
             raise StartupError(reason)
@@ -293,73 +250,22 @@ class DriverNode(Node):
 
     # --- parameters ---------------------------------------------------------------------
 
-    def _declare_connection(self) -> dict:
-        p = self.params
-        return {
-            "transport": p.declare(
-                "transport",
-                "serial",
-                string_descriptor("link to the board", ("serial", "udp"), read_only=True),
-            ),
-            "serial_port": p.declare(
-                "serial_port",
-                "/dev/ttyUSB0",
-                string_descriptor("serial device of the board", read_only=True),
-            ),
-            "baud_rate": p.declare(
-                "baud_rate",
-                921600,
-                int_descriptor("serial speed (>= 460800 for 1 kHz)", "baud", 1, 20000000, True),
-            ),
-            "udp_host": p.declare(
-                "udp_host", "127.0.0.1", string_descriptor("board address", read_only=True)
-            ),
-            "udp_port": p.declare(
-                "udp_port", 50500, int_descriptor("board UDP port", "port", 1, 65535, True)
-            ),
-            "udp_local_port": p.declare(
-                "udp_local_port",
-                0,
-                int_descriptor("our UDP port (0: any free port)", "port", 0, 65535, True),
-            ),
-            "realtime_priority": p.declare(
-                "realtime_priority",
-                DEFAULT_REALTIME_PRIORITY,
-                int_descriptor(
-                    "SCHED_FIFO priority of the driver's threads (0: normal scheduling)",
-                    "1",
-                    0,
-                    MAX_PRIORITY,
-                    True,
-                ),
-            ),
-        }
-
     def _validate(self, values: dict[str, object]) -> str:
-        driver = {}
-        for name, v in values.items():
-            if name in CONNECTION_PARAMS:
-                reason = _check_connection(name, v)
-                if reason:
-                    return reason
-            elif name != "use_sim_time":
-                driver[name] = v
-        if self._core is None:  # declaring: one name at a time, cross-checks come after
-            for name, v in driver.items():
-                reason = check_param(name, v)
-                if reason:
-                    return reason
-            return ""
+        """The rules beyond each value's own check (done by the schema): a link name not
+        empty; the core's cross-checks and calibration-while-armed once it runs."""
+        reason = check_connection({n: v for n, v in values.items() if n in CONNECTION_PARAMS})
+        if reason or self._core is None:  # declaring: one name at a time
+            return reason
+        driver = {n: v for n, v in values.items() if n in PARAMS_BY_NAME}
         with self._lock:
             return self._core.check_update(driver)
 
     def _apply(self, values: dict[str, object]) -> None:
-        if self._core is None:
+        driver = {n: v for n, v in values.items() if n in PARAMS_BY_NAME}
+        if self._core is None or not driver:
             return
-        driver = {n: v for n, v in values.items() if n in DriverConfig.__dataclass_fields__}
-        if driver:
-            with self._lock:
-                self._core.set_config(replace(self._core.config, **driver))
+        with self._lock:
+            self._core.set_config(replace(self._core.config, **driver))
 
     # --- device I/O (reader thread) -----------------------------------------------------
 

@@ -4,6 +4,7 @@
 
     python -m crane_control.paramdoc controller                            # print the table
     python -m crane_control.paramdoc controller --update docs/controller.md  # rewrite it there
+    python -m crane_control.paramdoc driver --update docs/driver.md
 
 In a docs page the table sits between the markers of :func:`begin_marker` and
 :data:`END_MARKER`; ``--update`` replaces what is between them, and ``test_paramdoc``
@@ -25,7 +26,13 @@ def _controller() -> Schema:
     return SCHEMA
 
 
-SCHEMAS: dict[str, Callable[[], Schema]] = {"controller": _controller}
+def _driver() -> Schema:
+    from crane_control.driver_config import SCHEMA
+
+    return SCHEMA
+
+
+SCHEMAS: dict[str, Callable[[], Schema]] = {"controller": _controller, "driver": _driver}
 """{name on the command line: the node's schema}."""
 
 END_MARKER = "<!-- /paramdoc -->"

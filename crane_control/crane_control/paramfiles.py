@@ -16,11 +16,11 @@ the logger declares its few parameters inline, so they are listed here
 (:data:`LOGGER_PARAMETERS`). ``test_params_runtime`` holds every list equal to what the
 live node declares.
 
-The values of a node that declares from a schema (:func:`node_schemas`: the controller)
-are checked too, each on its own, with the node's own reason (:meth:`Param.check` as a
-ROS value: ``k_p: 50`` is an integer, refused for a double; ``use_sign: 1.0`` is not a
-boolean). Rules that tie several values together (the target within the travel limits)
-are left to the node, which sees every file and ``-p`` merged.
+The values of a node that declares from a schema (:func:`node_schemas`: the controller
+and the driver) are checked too, each on its own, with the node's own reason
+(:meth:`Param.check` as a ROS value: ``k_p: 50`` is an integer, refused for a double;
+``use_sign: 1.0`` is not a boolean). Rules that tie several values together (the target
+within the travel limits) are left to the node, which sees every file and ``-p`` merged.
 """
 
 from __future__ import annotations
@@ -59,14 +59,17 @@ def node_parameters() -> dict[str, frozenset[str]]:
         controller_params.NODE_NAME: controller_params.parameter_names(),
         "crane_sim": settings.parameter_names(),
         "crane_logger": LOGGER_PARAMETERS,
-        "crane_driver": driver_config.parameter_names(),
+        driver_config.NODE_NAME: driver_config.parameter_names(),
     }
     return {node: names | RCLPY_PARAMETERS for node, names in own.items()}
 
 
 def node_schemas() -> dict[str, dict[str, Param]]:
     """{node name: {parameter name: Param}} for the nodes that declare from a schema."""
-    return {controller_params.NODE_NAME: by_name(controller_params.SCHEMA)}
+    return {
+        controller_params.NODE_NAME: by_name(controller_params.SCHEMA),
+        driver_config.NODE_NAME: by_name(driver_config.SCHEMA),
+    }
 
 
 class _RclLoader(yaml.SafeLoader):

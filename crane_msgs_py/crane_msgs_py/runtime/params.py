@@ -20,6 +20,7 @@ creates anything outside itself (a run folder, a serial link), and
 from __future__ import annotations
 
 import contextlib
+import itertools
 from collections.abc import Callable, Iterator, Mapping, Sequence
 
 from rcl_interfaces.msg import (
@@ -69,7 +70,11 @@ def descriptor(p: Param) -> ParameterDescriptor:
     if p.choices:
         d.additional_constraints = "one of: " + ", ".join(str(c) for c in p.choices)
         d.description += f" ({d.additional_constraints})"
-    if p.lo is not None and p.hi is not None:
+    step = _choice_step(p)
+    if step:  # evenly spaced integers (a sign: -1 or +1): rqt's slider gives only those
+        lo, hi = min(p.choices), max(p.choices)
+        d.integer_range = [IntegerRange(from_value=lo, to_value=hi, step=step)]
+    elif p.lo is not None and p.hi is not None:
         if p.type == "double":
             d.floating_point_range = [
                 FloatingPointRange(from_value=float(p.lo), to_value=float(p.hi))
@@ -77,6 +82,15 @@ def descriptor(p: Param) -> ParameterDescriptor:
         elif p.type == "int":
             d.integer_range = [IntegerRange(from_value=int(p.lo), to_value=int(p.hi), step=1)]
     return d
+
+
+def _choice_step(p: Param) -> int:
+    """The spacing of an int parameter's choices when they are evenly spaced, else 0."""
+    if p.type != "int" or len(p.choices) < 2:
+        return 0
+    values = sorted(p.choices)
+    steps = {b - a for a, b in itertools.pairwise(values)}
+    return steps.pop() if len(steps) == 1 else 0
 
 
 def ros_value(p: Param, value: object | None = None) -> object:

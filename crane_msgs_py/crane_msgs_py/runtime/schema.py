@@ -117,6 +117,11 @@ class Param:
 
     # --- the text --------------------------------------------------------------------
 
+    def _num(self, bound: float) -> str:
+        """A bound as the docs and reasons write it: an int's exactly (``2147483647``),
+        a double's short (``1e+04``)."""
+        return str(int(bound)) if self.element_type == "int" else f"{bound:g}"
+
     def range_text(self) -> str:
         """The accepted values in words: ``(0, 1e+04]``, ``one of a, b``, ``true or false``."""
         if self.type == "bool":
@@ -125,8 +130,8 @@ class Param:
             return "one of " + ", ".join(str(c) for c in self.choices)
         if self.lo is None and self.hi is None:
             return ""
-        lo = "-inf" if self.lo is None else f"{self.lo:g}"
-        hi = "inf" if self.hi is None else f"{self.hi:g}"
+        lo = "-inf" if self.lo is None else self._num(self.lo)
+        hi = "inf" if self.hi is None else self._num(self.hi)
         opening = "(" if self.strict_lo or self.lo is None else "["
         closing = ")" if self.hi is None else "]"
         return f"{opening}{lo}, {hi}{closing}" + (" each" if self.is_array else "")
@@ -135,7 +140,7 @@ class Param:
         """The descriptor's description: the meaning, the strict bound, the unit."""
         text = self.description
         if self.strict_lo and self.lo is not None:
-            text += f" (> {self.lo:g})"
+            text += f" (> {self._num(self.lo)})"
         if self.unit:
             text += f" [{self.unit}]"
         if self.is_array and (self.lo is not None or self.hi is not None):
@@ -207,15 +212,21 @@ class Param:
     def _bounds(self) -> str:
         parts = []
         if self.lo is not None:
-            parts.append(f"{'>' if self.strict_lo else '>='} {self.lo:g}")
+            parts.append(f"{'>' if self.strict_lo else '>='} {self._num(self.lo)}")
         if self.hi is not None:
-            parts.append(f"<= {self.hi:g}")
-        return " and ".join(parts) + (f" {self.unit}" if self.unit else "")
+            parts.append(f"<= {self._num(self.hi)}")
+        # a bare dimensionless "1" after a bound would read as a number: left out
+        unit = f" {self.unit}" if self.unit not in ("", "1") else ""
+        return " and ".join(parts) + unit
 
     def _check_choice(self, name: str, v: object) -> str:
-        if self.choices and v not in self.choices:
+        if not self.choices or v in self.choices:
+            return ""
+        if isinstance(v, str):  # a name: say which names exist
             return f"unknown {name} {v!r}: choose one of {', '.join(str(c) for c in self.choices)}"
-        return ""
+        *head, last = (str(c) for c in self.choices)  # a number: say which numbers are
+        either = f"{', '.join(head)} or {last}" if head else last
+        return f"{name} must be {either}, got {v!r}"
 
     # --- values ----------------------------------------------------------------------
 
