@@ -611,3 +611,28 @@ def test_longest_command_and_frame_intervals_are_reported_and_restart_per_report
     assert cmd_gap == pytest.approx(0.008) and frame_gap == pytest.approx(0.008)
     rig.run(0.005, 1.0)
     assert rig.core.take_gaps() == pytest.approx((0.001, 0.001))
+
+
+def test_the_diagnostics_report_gives_the_level_the_rates_and_the_counters():
+    from crane_control.driver_diagnostics import ERROR, OK, WARN, Window, driver_report
+    from crane_sim.testbed_link import LinkCounters
+
+    r = Rig()
+    rep = driver_report(r.core, LinkCounters(), Window(0.0), 0.0, {})
+    assert (rep.level, rep.message) == (WARN, "no device frame yet")
+    assert rep.values["x_m"] == rep.values["device_frame_age_ms"] == "none"
+    for _ in range(100):
+        r.frame(trolley=5000)
+    rep = driver_report(r.core, LinkCounters(frames_ok=100), rep.window, r.t, {"scheduling": "x"})
+    assert (rep.level, rep.message) == (OK, "disarmed")
+    assert rep.values["loop_rate_hz"] == "1000.0" and rep.values["frame_gap_max_ms"] == "1.0"
+    assert rep.values["x_m"] == "0.05000" and rep.values["trolley_counts"] == 5000
+    assert rep.values["frames_ok"] == 100 and list(rep.values)[-1] == "scheduling"
+    assert rep.window == Window(r.t, 100, 0, 0)
+    rep = driver_report(r.core, LinkCounters(), rep.window, r.t + 0.2, {})
+    assert (rep.level, rep.message) == (WARN, "device frames stale")
+    assert rep.values["loop_rate_hz"] == "0.0"
+    r.core.emergency_stop(r.t)
+    rep = driver_report(r.core, LinkCounters(), rep.window, r.t, {})
+    assert rep.level == ERROR and rep.message == f"fault: {rep.values['faults']}"
+    assert "emergency_stop" in rep.values["faults"]

@@ -51,6 +51,8 @@ PURE_MODULES = [
     "crane_control.driver_calibration",
     "crane_control.driver_faults",
     "crane_control.driver_core",
+    "crane_control.driver_diagnostics",
+    "crane_control.driver_link",
     "crane_control.controller_params",
     "crane_control.paramfiles",
     "crane_control.scenarios",
