@@ -1,5 +1,6 @@
 """The docs' parameter tables are printed from the schemas (crane_control.paramdoc), and the
-tables in docs/controller.md, docs/sim.md and docs/logger.md are exactly the nodes' schemas."""
+tables in docs/controller.md, docs/sim.md, docs/logger.md and docs/driver.md are exactly the
+nodes' schemas."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import sys
 
 import pytest
 
+from crane_control import driver_config
 from crane_control.controller_params import SCHEMA
 from crane_control.csvlog.settings import SCHEMA as LOGGER_SCHEMA
 from crane_control.paramdoc import begin_marker, main, section, table, updated
@@ -44,6 +46,21 @@ def test_the_sim_and_logger_tables_are_their_schemas_row_by_row():
     )
 
 
+def test_the_driver_table_in_the_docs_is_the_schemas():
+    text = (ROOT / "docs" / "driver.md").read_text()
+    assert section(text, "driver") == table("driver"), (
+        "docs/driver.md is stale: run python -m crane_control.paramdoc driver "
+        "--update docs/driver.md"
+    )
+    rows = table("driver").splitlines()[2:]
+    assert [r.split("`")[1] for r in rows] == [p.name for p in driver_config.SCHEMA]
+    by_name = {r.split("`")[1]: r for r in rows}
+    assert by_name["command_grace"].startswith("| `command_grace` | double | 0.5 | s | [0, 10] |")
+    assert by_name["trolley_sign"].startswith("| `trolley_sign` | int | 1 | 1 | one of -1, 1 |")
+    assert by_name["transport"].endswith("(read-only) |")
+    assert by_name["counts_per_metre"].endswith("(only while disarmed) |")
+
+
 def test_the_table_has_one_row_per_parameter_with_type_default_and_range():
     rows = table("controller").splitlines()[2:]
     assert [r.split("`")[1] for r in rows] == [p.name for p in SCHEMA]
@@ -74,7 +91,7 @@ def test_update_rewrites_only_the_marked_block(tmp_path):
 def test_bad_input_is_one_error_line_and_exit_2(tmp_path, capsys):
     assert main(["driverr"]) == 2
     err = capsys.readouterr().err
-    assert err == "error: unknown node 'driverr': one of controller, sim, logger\n"
+    assert err == "error: unknown node 'driverr': one of controller, sim, logger, driver\n"
     plain = tmp_path / "plain.md"
     plain.write_text("no markers here\n")
     assert main(["controller", "--update", str(plain)]) == 2

@@ -6,6 +6,7 @@
     python -m crane_control.paramdoc controller --update docs/controller.md  # rewrite it there
     python -m crane_control.paramdoc sim --update docs/sim.md
     python -m crane_control.paramdoc logger --update docs/logger.md
+    python -m crane_control.paramdoc driver --update docs/driver.md
 
 In a docs page the table sits between the markers of :func:`begin_marker` and
 :data:`END_MARKER`; ``--update`` replaces what is between them, and ``test_paramdoc``
@@ -33,6 +34,12 @@ def _sim() -> Schema:
     return SCHEMA
 
 
+def _driver() -> Schema:
+    from crane_control.driver_config import SCHEMA
+
+    return SCHEMA
+
+
 def _logger() -> Schema:
     from crane_control.csvlog.settings import SCHEMA
 
@@ -43,6 +50,7 @@ SCHEMAS: dict[str, Callable[[], Schema]] = {
     "controller": _controller,
     "sim": _sim,
     "logger": _logger,
+    "driver": _driver,
 }
 """{name on the command line: the node's schema}."""
 

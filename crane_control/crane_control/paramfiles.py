@@ -15,8 +15,8 @@ Each node's names and values come from the schema it declares
 (:func:`crane_control.driver_config.parameter_names`); ``test_params_runtime`` holds every
 list equal to what the live node declares.
 
-The values of a node that declares from a schema (:func:`node_schemas`) are checked too,
-each on its own, with the node's own reason (:meth:`Param.check` as a ROS value:
+The values of every node (:func:`node_schemas`: each declares from a schema) are checked
+too, each on its own, with the node's own reason (:meth:`Param.check` as a ROS value:
 ``k_p: 50`` is an integer, refused for a double; ``use_sign: 1.0`` is not a boolean).
 Rules that tie several values together (the target within the travel limits, the
 disturbance window) are left to the node, which sees every file and ``-p`` merged.
@@ -46,7 +46,7 @@ def node_parameters() -> dict[str, frozenset[str]]:
         controller_params.NODE_NAME: controller_params.parameter_names(),
         sim_settings.NODE_NAME: sim_settings.parameter_names(),
         logger_settings.NODE_NAME: logger_settings.parameter_names(),
-        "crane_driver": driver_config.parameter_names(),
+        driver_config.NODE_NAME: driver_config.parameter_names(),
     }
     return {node: names | RCLPY_PARAMETERS for node, names in own.items()}
 
@@ -57,6 +57,7 @@ def node_schemas() -> dict[str, dict[str, Param]]:
         controller_params.NODE_NAME: by_name(controller_params.SCHEMA),
         sim_settings.NODE_NAME: by_name(sim_settings.SCHEMA),
         logger_settings.NODE_NAME: by_name(logger_settings.SCHEMA),
+        driver_config.NODE_NAME: by_name(driver_config.SCHEMA),
     }
 
 
