@@ -60,15 +60,12 @@ from crane_control.tools.bench import (
     suite_result,
     table,
 )
+from crane_control.tools.checkout import INSTALL, PARAMS, ROOT
 from crane_control.tools.procs import Proc, executable, json_line, stop_all, wait_for
 from crane_control.tools.procstat import CpuWindow
 from crane_control.tools.runs import csv_rows
 from crane_msgs_py.runtime.domain import hold_domain_or_exit
 from crane_msgs_py.runtime.realtime import check_priority
-
-ROOT = Path(__file__).resolve().parents[1]
-INSTALL = ROOT / "install"
-PARAMS = ROOT / "params"
 
 PHASES = ("wake", "floor", "suite", "inprocess", "offline")
 WARMUP_S = 2.0

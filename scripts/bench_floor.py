@@ -41,14 +41,7 @@ from crane_msgs_py import topics
 from crane_msgs_py.convert import JointStateWriter
 from crane_msgs_py.qos import CONTROL_QOS
 from crane_msgs_py.runtime.executor import PolledSubscription, run_nodes
-from crane_sim.pacing import (
-    CATCH_UP_STEPS_PER_TICK,
-    EVENT_LATENCY_S,
-    AnswerTiming,
-    RealtimePacer,
-    SampleClock,
-    SettleGate,
-)
+from crane_sim import pacing
 from crane_sim.settings import DEFAULT_TICKS_PER_STEP
 
 SETTLE_S = 0.25
@@ -86,14 +79,14 @@ class Ping(Node):
         self._pub = self.create_publisher(JointState, topics.JOINT_STATES, CONTROL_QOS)
         self._sub = PolledSubscription(self, Float64, topics.FORCE_COMMAND, CONTROL_QOS)
         self._writer = JointStateWriter()
-        self._clock = SampleClock(rate, round(0.25 * rate), CATCH_UP_STEPS_PER_TICK)
-        self.timing = AnswerTiming()
-        self._pacer = RealtimePacer(
+        self._clock = pacing.SampleClock(rate, round(0.25 * rate), pacing.CATCH_UP_STEPS_PER_TICK)
+        self.timing = pacing.AnswerTiming()
+        self._pacer = pacing.RealtimePacer(
             self._clock, self.timing, self._step, take_answers=self._take_answers
         )
         self.event_latency_ns = 0  # for run_nodes (set by take_pacing)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._match_gate = SettleGate(SETTLE_S)
+        self._match_gate = pacing.SettleGate(SETTLE_S)
         self._poll = self.create_timer(0.01, self._wait_for_peer, clock=self._steady)
         self._tick_timer = None
         self._started = False
@@ -118,7 +111,7 @@ class Ping(Node):
 
     def take_pacing(self):
         self._paced_by_loop = True
-        self.event_latency_ns = round(EVENT_LATENCY_S * 1e9)
+        self.event_latency_ns = round(pacing.EVENT_LATENCY_S * 1e9)
         return self._pace
 
     def _pace(self, now: int) -> int | None:

@@ -30,6 +30,7 @@ from pathlib import Path
 
 from crane_control.laws import LAWS
 from crane_control.scenarios import CASES
+from crane_control.tools.checkout import PARAMS, ROOT
 from crane_control.tools.compare import (
     MAX_DT_S,
     MAX_DURATION_S,
@@ -43,9 +44,6 @@ from crane_control.tools.compare import (
     write_csv,
     write_markdown,
 )
-
-ROOT = Path(__file__).resolve().parent.parent
-PARAMS = ROOT / "params"
 
 
 def main(argv: list[str] | None = None) -> int:

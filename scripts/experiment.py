@@ -22,6 +22,7 @@ from pathlib import Path
 
 from crane_control.laws import LAWS
 from crane_control.scenarios import CASES, GAINS_FILE, TESTBED_FILE
+from crane_control.tools.checkout import INSTALL, PARAMS, ROOT
 from crane_control.tools.graph import DISCOVERY_WINDOW_S, Graph, wait_for_graph
 from crane_control.tools.procs import Proc, executable, exit_reason
 from crane_control.tools.runs import (
@@ -36,9 +37,6 @@ from crane_control.tools.runs import (
 )
 from crane_msgs_py.runtime.domain import hold_domain_or_exit
 
-ROOT = Path(__file__).resolve().parents[1]
-INSTALL = ROOT / "install"
-PARAMS = ROOT / "params"
 RATE_HZ = 1000.0
 INTERRUPTED = 130
 """Exit status of a run stopped by Ctrl-C / SIGINT (128 + SIGINT, as a shell reports it)."""

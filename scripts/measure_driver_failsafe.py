@@ -31,6 +31,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from crane_control.tools.checkout import INSTALL
 from crane_control.tools.failsafe import (
     FAULTS,
     PROBE_GAP_S,
@@ -41,9 +42,6 @@ from crane_control.tools.failsafe import (
 from crane_control.tools.failsafe_rig import Board, Operator
 from crane_msgs_py.runtime.childproc import die_with_parent
 from crane_msgs_py.runtime.domain import hold_domain_or_exit
-
-ROOT = Path(__file__).resolve().parents[1]
-INSTALL = ROOT / "install"
 
 
 def exe(package: str, name: str) -> Path:

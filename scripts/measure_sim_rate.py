@@ -18,13 +18,12 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
+from crane_control.tools.checkout import ROOT
 from crane_control.tools.procstat import cpu_seconds
 from crane_msgs_py.runtime.childproc import die_with_parent
 from crane_msgs_py.runtime.domain import hold_domain_or_exit
 
-ROOT = Path(__file__).resolve().parents[1]
 SIM = ROOT / "install" / "crane_sim" / "lib" / "crane_sim" / "sim"
 
 

@@ -38,6 +38,7 @@ import time
 from pathlib import Path
 
 from crane_control.scenarios import GAINS_FILE, TESTBED_FILE
+from crane_control.tools.checkout import INSTALL, PARAMS, ROOT
 from crane_control.tools.procs import Proc, executable, json_line
 from crane_control.tools.procstat import rss_kb
 from crane_control.tools.runs import count_lines, move_node_logs, node_log_folder, read_summary
@@ -52,10 +53,6 @@ from crane_control.tools.soak import (
     spread,
 )
 from crane_msgs_py.runtime.domain import hold_domain_or_exit
-
-ROOT = Path(__file__).resolve().parents[1]
-INSTALL = ROOT / "install"
-PARAMS = ROOT / "params"
 
 GRAPH_TIMEOUT_S = 60.0
 """Longest wait for the logger and the controller to appear on the graph [s]."""

@@ -30,7 +30,7 @@ import math
 from dataclasses import dataclass, fields, replace
 from typing import NamedTuple
 
-from crane_msgs_py.runtime.schema import Param
+from crane_msgs_py.runtime.schema import Param, check_values
 
 G_STANDARD = 9.81
 """Gravitational acceleration used by the paper [m/s^2]."""
@@ -139,14 +139,9 @@ def validate_params(values: dict[str, float]) -> str:
     0.0"``: the schema's wording, :meth:`Param.check`), or "" when every given value is
     acceptable. Unknown names are reported too.
     """
-    for name, v in values.items():
-        p = PARAMS.get(name)
-        if p is None:
-            return f"unknown crane parameter '{name}'"
-        reason = p.check(v)
-        if reason:
-            return reason
-    return ""
+    return check_values(
+        PARAMS, values, exact=False, unknown=lambda n: f"unknown crane parameter '{n}'"
+    )
 
 
 def plant_constants(p: CraneParams) -> tuple[float, float, float, float, float, float, float]:

@@ -15,7 +15,7 @@ from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from typing import ClassVar
 
-from crane_msgs_py.runtime.schema import Param
+from crane_msgs_py.runtime.schema import Param, by_name, check_values
 from crane_sim.model import CraneParams, PlantState
 
 GainValue = float | bool | tuple[float, ...]
@@ -91,14 +91,12 @@ class ControlLaw(ABC):
     def validate(cls, gains: Mapping[str, object]) -> str:
         """Reason the (partial) gain set is unacceptable, or "". Subclasses add
         cross-gain conditions by overriding and calling ``super().validate``."""
-        for name, value in gains.items():
-            spec = cls.gain_spec(name)
-            if spec is None:
-                return f"law '{cls.name}' has no gain '{name}'"
-            reason = spec.check(value)
-            if reason:
-                return reason
-        return ""
+        return check_values(
+            by_name(cls.GAINS),
+            gains,
+            exact=False,
+            unknown=lambda n: f"law '{cls.name}' has no gain '{n}'",
+        )
 
     def set_gains(self, gains: Mapping[str, GainValue]) -> None:
         """Apply validated gains; they take effect on the next ``update``."""

@@ -19,7 +19,7 @@ next to the law's math.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field, replace
 
 TYPES = ("bool", "int", "double", "string", "double_array", "int_array", "string_array")
@@ -254,16 +254,23 @@ def by_name(schema: Iterable[Param]) -> dict[str, Param]:
 
 
 def check_values(
-    params: Mapping[str, Param], values: Mapping[str, object], exact: bool = True
+    params: Mapping[str, Param],
+    values: Mapping[str, object],
+    exact: bool = True,
+    unknown: Callable[[str], str] | None = None,
 ) -> str:
-    """The first reason one of ``values`` is unacceptable on its own, or "". Names the
-    schema does not hold are left to the caller (rclpy's own, or an unknown-name check)."""
+    """The first reason one of ``values`` is unacceptable on its own, or "". A name the
+    schema does not hold is ``unknown(name)``'s reason, or left to the caller (rclpy's own
+    names, an unknown-name check elsewhere) when ``unknown`` is None."""
     for name, value in values.items():
         p = params.get(name)
-        if p is not None:
-            reason = p.check(value, exact)
-            if reason:
-                return reason
+        if p is None:
+            if unknown is not None:
+                return unknown(name)
+            continue
+        reason = p.check(value, exact)
+        if reason:
+            return reason
     return ""
 
 
