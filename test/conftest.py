@@ -62,6 +62,26 @@ def _faulthandler_on_terminal() -> None:
     enable_on_terminal()
 
 
+_exit_status: list[int] = []
+
+
+def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+    _exit_status.append(int(exitstatus))
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config: pytest.Config) -> None:
+    """End the process here, with pytest's status, once everything is reported, when rclpy
+    was loaded: the interpreter's own teardown would then destroy rclpy's and Fast DDS's
+    objects (contexts, executors, their threads) in whatever order the garbage collector
+    picks, native code a crash there could take down after a run that passed
+    (docs/testing.md)."""
+    if "rclpy" in sys.modules and _exit_status and os.environ.get("CRANE_TEST_FULL_EXIT") != "1":
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(_exit_status[-1])
+
+
 TIER_DOCS = {
     "unit": "tier 1, pure (no rclpy, no node process); the default of an unmarked test",
     "node": "tier 2, one node with rclpy (in-process or a process; private ROS_DOMAIN_ID)",
