@@ -67,10 +67,10 @@ LOG_THROTTLE = 1.0
 SHUTDOWN_ACK_TIMEOUT = 0.1
 """[s] at most the last zero-force command waits for reliable subscribers' acknowledgement.
 
-``publish`` has already handed it to the middleware (synchronous publication: measured, 16
-of 16 stops delivered it with no wait at all); Fast DDS acknowledges only at its next
-heartbeat, usually later than this, so this is a bounded grace period for an asynchronous
-publication mode, kept short so the node stops well within 1 s."""
+``publish`` has already handed it to the middleware (synchronous publication delivers it
+without any wait, docs/controller.md); Fast DDS acknowledges only at its next heartbeat,
+usually later than this, so this is a bounded grace for an asynchronous publication mode,
+kept short so the node stops promptly."""
 
 _NS_PER_S = 1_000_000_000
 

@@ -15,7 +15,7 @@ class StaleWatchdog:
     """Calls ``on_stale(age)`` once when ``feed`` has not been called for ``timeout`` [s].
 
     A one-shot rclpy timer on the steady clock. Re-arming it on every sample would wake the
-    executor's timer thread each time (measured: ~3 % of a core at 1 kHz), so ``feed`` re-arms
+    executor's timer thread each time (a few % of a core at 1 kHz), so ``feed`` re-arms
     it only when its deadline is less than ``timeout / 2`` away (about ``2 / timeout`` times a
     second while samples flow). When the timer then fires before ``timeout`` has passed since
     the last sample, it re-arms itself for exactly the rest, so the report still comes
