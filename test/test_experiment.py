@@ -4,6 +4,7 @@ Lock-step so the result does not depend on machine load; the real-time run is wh
 ``scripts/experiment`` does by default and what ``scripts/bench`` measures.
 """
 
+import contextlib
 import json
 import os
 import re
@@ -57,6 +58,21 @@ def start_experiment(*args: str, log) -> subprocess.Popen:
         stdin=subprocess.DEVNULL,
         env=fresh_domain_env(),
     )
+
+
+def child_running(parent: int, name: str) -> int | None:
+    """PID of ``parent``'s child process whose command line contains ``name``, or None."""
+    try:
+        kids = open(f"/proc/{parent}/task/{parent}/children").read().split()
+    except OSError:
+        return None
+    for k in kids:
+        try:
+            if name in open(f"/proc/{k}/cmdline").read():
+                return int(k)
+        except OSError:
+            continue
+    return None
 
 
 def wait_for(predicate, timeout: float, what: str, proc: subprocess.Popen) -> None:
@@ -333,8 +349,15 @@ def test_a_law_switch_mid_run_is_reported_over_the_whole_run(tmp_path):
     with open(log_path, "wb") as log:
         p = start_experiment("--lockstep", "--duration", "5", "--out", str(out), log=log)
         ctx = Context()
+        sim = None
         try:
             wait_for(lambda: rows_in(out / "log.csv") >= 1000, 120, "1000 logged rows", p)
+            # Lock-step waits for every step of the simulator: stopped, it holds the run at
+            # this point while the switcher finds the controller (discovery can take
+            # seconds on a loaded machine), so the switch lands mid-run.
+            sim = child_running(p.pid, "crane_sim/sim")
+            assert sim is not None, "no simulator process under the experiment"
+            os.kill(sim, signal.SIGSTOP)
             d = printed_domain(log_path)
             rclpy.init(context=ctx, domain_id=d, signal_handler_options=SignalHandlerOptions.NO)
             node = rclpy.create_node("switcher", context=ctx, start_parameter_services=False)
@@ -345,8 +368,12 @@ def test_a_law_switch_mid_run_is_reported_over_the_whole_run(tmp_path):
             fut = client.set_parameters([Parameter("law", value="lqr")])
             assert spin_until(ex, fut.done, 60.0)
             assert fut.result().results[0].successful
+            os.kill(sim, signal.SIGCONT)
             rc = p.wait(150)
         finally:
+            if sim is not None:
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(sim, signal.SIGCONT)
             ctx.try_shutdown()
             if p.poll() is None:
                 p.kill()
