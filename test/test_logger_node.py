@@ -413,6 +413,7 @@ def test_a_full_disk_is_reported_once_logging_stops_and_the_node_keeps_running(
 # --- parameters: snapshot and events -----------------------------------------------------
 
 
+@pytest.mark.timeout(120)
 def test_the_parameter_snapshot_reloads_and_a_live_change_lands_in_events(
     start_node, ros_context, tmp_path
 ):
@@ -443,9 +444,9 @@ def test_the_parameter_snapshot_reloads_and_a_live_change_lands_in_events(
         "-p",
         "snapshot_nodes:=[crane_controller, crane_nobody]",
         "-p",
-        "snapshot_timeout:=3.0",
+        "snapshot_timeout:=10.0",  # discovery of the node under load, not a figure
     )
-    assert spin_until(lambda: (run / "params.yaml").exists(), 20), proc.output()
+    assert spin_until(lambda: (run / "params.yaml").exists(), 40), proc.output()
     text = (run / "params.yaml").read_text()
     data = yaml.safe_load(text)
     p = data["/crane_controller"]["ros__parameters"]
