@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import importlib.util
 import os
-import signal
 import subprocess
 import time
 from collections.abc import Callable
 from pathlib import Path
 
-from crane_msgs_py.runtime.childproc import die_with_parent
+from crane_control.tools.procs import Proc
 
 ROOT = Path(__file__).resolve().parents[1]
 INSTALL = ROOT / "install"
@@ -30,61 +29,44 @@ def executable(package: str, name: str) -> Path:
     return INSTALL / package / "lib" / package / name
 
 
-class NodeProcess:
-    """A node executable run as a child process; always stopped by its fixture, and
-    killed by the kernel if this process dies first (:mod:`crane_msgs_py.runtime.childproc`; make
-    it from the test's own thread, which outlives it).
-
-    Output goes to a log file (never a pipe that could fill up and block the node).
-    """
+class NodeProcess(Proc):
+    """A node executable run as a child process (:class:`~crane_control.tools.procs.Proc`,
+    as the scripts run them); always stopped by its fixture. Make it from the test's own
+    thread, which outlives it (the kernel kills it when that thread's process dies).
+    Output goes to a log file, never a pipe that could fill up and block the node."""
 
     def __init__(self, argv: list[str], log_path: Path, env: dict[str, str] | None = None):
+        super().__init__(Path(argv[0]).name, argv, log_path, env)
         self.argv = argv
         self.log_path = log_path
-        self._log = open(log_path, "wb")
-        self.proc = subprocess.Popen(
-            argv,
-            stdout=self._log,
-            stderr=subprocess.STDOUT,
-            stdin=subprocess.DEVNULL,
-            env={**os.environ, **(env or {})},
-            start_new_session=True,  # its own process group: signals reach only it
-            preexec_fn=die_with_parent,  # a crashed test session leaves no node running
-        )
         self.returncode: int | None = None
 
     @property
-    def pid(self) -> int:
-        return self.proc.pid
+    def proc(self) -> subprocess.Popen:
+        return self.p
 
-    def alive(self) -> bool:
-        return self.proc.poll() is None
+    @property
+    def pid(self) -> int:
+        return self.p.pid
 
     def output(self) -> str:
-        self._log.flush()
+        self._fh.flush()
         return self.log_path.read_text(errors="replace")
 
     def signal(self, sig: int) -> None:
         if self.alive():
-            os.killpg(self.proc.pid, sig)
+            os.killpg(self.p.pid, sig)
 
     def wait(self, timeout: float) -> int | None:
         try:
-            self.returncode = self.proc.wait(timeout=timeout)
+            self.returncode = self.p.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
             return None
         return self.returncode
 
     def stop(self, timeout: float = 5.0) -> int:
         """SIGINT, then SIGTERM, then SIGKILL, each given ``timeout`` seconds."""
-        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-            if not self.alive():
-                break
-            self.signal(sig)
-            if self.wait(timeout) is not None:
-                break
-        self.returncode = self.proc.wait(timeout=timeout)
-        self._log.close()
+        self.returncode = super().stop(timeout)
         return self.returncode
 
 

@@ -25,6 +25,8 @@ def generate_launch_description() -> LaunchDescription:
     law = LaunchConfiguration("law")
     case = LaunchConfiguration("case")
     case_file = PythonExpression([repr(CASE_FILES), "['", case, "']"])
+    testbed = PathJoinSubstitution([params, TESTBED_FILE])
+    gains = PathJoinSubstitution([params, GAINS_FILE])
     return LaunchDescription(
         [
             DeclareLaunchArgument(
@@ -49,20 +51,13 @@ def generate_launch_description() -> LaunchDescription:
                 package="crane_control",
                 executable="controller",
                 name="crane_controller",
-                parameters=[
-                    PathJoinSubstitution([params, TESTBED_FILE]),
-                    PathJoinSubstitution([params, GAINS_FILE]),
-                    {"law": law},
-                ],
+                parameters=[testbed, gains, {"law": law}],
             ),
             Node(
                 package="crane_sim",
                 executable="sim",
                 name="crane_sim",
-                parameters=[
-                    PathJoinSubstitution([params, TESTBED_FILE]),
-                    PathJoinSubstitution([params, case_file]),
-                ],
+                parameters=[testbed, PathJoinSubstitution([params, case_file])],
             ),
         ]
     )

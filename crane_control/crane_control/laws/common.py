@@ -8,7 +8,9 @@ a law switch -- is the loop's (:mod:`crane_control.loop`), not this class's.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import copy
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from typing import ClassVar
 
 from crane_control.laws.base import TRANSFER_TAU, ControlLaw, GainValue
@@ -83,21 +85,22 @@ class CachedLaw(ControlLaw):
     def set_gains(self, gains: Mapping[str, GainValue]) -> None:
         """Apply validated gains atomically: if the refresh fails (an LQR synthesis that
         does not converge), the old gains are restored and ValueError is raised."""
-        old = dict(self.gains)
-        try:
+        with self._restored_on_failure("gains"):
             super().set_gains(gains)
-        except ValueError:
-            self.gains = old
-            self._gains_changed()
-            raise
 
     def set_plant(self, plant: CraneParams) -> None:
         """New nominal plant, atomically (restored if the refresh fails)."""
-        old = self.plant
-        try:
+        with self._restored_on_failure("plant"):
             super().set_plant(plant)
+
+    @contextmanager
+    def _restored_on_failure(self, attr: str) -> Iterator[None]:
+        """Put ``attr`` back, and the constants with it, when the body raises ValueError."""
+        old = copy.copy(getattr(self, attr))
+        try:
+            yield
         except ValueError:
-            self.plant = old
+            setattr(self, attr, old)
             self._gains_changed()
             raise
 

@@ -29,7 +29,10 @@ def executable(install: Path, package: str, name: str) -> str:
 class Proc:
     """A node process with its own process group and a log file in the run folder."""
 
-    def __init__(self, name: str, argv: list[str], log: Path) -> None:
+    def __init__(
+        self, name: str, argv: list[str], log: Path, env: dict[str, str] | None = None
+    ) -> None:
+        """``env`` adds to (or overrides) this process's environment."""
         self.name = name
         self.log = log
         self._fh = open(log, "wb")
@@ -38,7 +41,8 @@ class Proc:
             stdout=self._fh,
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
-            start_new_session=True,
+            env={**os.environ, **env} if env else None,
+            start_new_session=True,  # its own process group: signals reach only it
             preexec_fn=die_with_parent,  # dies with the script that started it
         )
 
