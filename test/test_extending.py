@@ -20,6 +20,8 @@ from pathlib import Path
 
 import pytest
 
+from crane_msgs_py.runtime.domain import HELD_ENV
+
 from helpers import ROOT
 
 pytestmark = [pytest.mark.system, pytest.mark.timeout(900)]
@@ -89,10 +91,14 @@ def clean_env() -> dict[str, str]:
 
 
 def run_block(body: str, cwd: Path, env: dict[str, str]) -> str:
+    """Run a ``bash run`` block as a user types it: without ROS_DOMAIN_ID, so a script that
+    starts nodes claims a free domain of its own (as it does for a user) instead of the
+    test session's, where a node of an earlier test may still be listed."""
+    own = {k: v for k, v in env.items() if k not in ("ROS_DOMAIN_ID", HELD_ENV)}
     r = subprocess.run(
         ["bash", "-e", "-c", body],
         cwd=cwd,
-        env=env,
+        env=own,
         capture_output=True,
         text=True,
         stdin=subprocess.DEVNULL,
