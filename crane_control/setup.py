@@ -8,6 +8,7 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
+    package_data={"crane_control.dashboard": ["static/*"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
@@ -27,6 +28,7 @@ setup(
             "logger = crane_control.logger_node:main",
             "driver = crane_control.driver_node:main",
             "bringup = crane_control.bringup:main",
+            "dashboard = crane_control.dashboard.node:main",
         ]
     },
 )
