@@ -7,6 +7,7 @@
     python -m crane_control.paramdoc sim --update docs/sim.md
     python -m crane_control.paramdoc logger --update docs/logger.md
     python -m crane_control.paramdoc driver --update docs/driver.md
+    python -m crane_control.paramdoc dashboard --update docs/dashboard.md
 
 In a docs page the table sits between the markers of :func:`begin_marker` and
 :data:`END_MARKER`; ``--update`` replaces what is between them, and ``test_paramdoc``
@@ -46,11 +47,18 @@ def _logger() -> Schema:
     return SCHEMA
 
 
+def _dashboard() -> Schema:
+    from crane_control.dashboard.settings import SCHEMA
+
+    return SCHEMA
+
+
 SCHEMAS: dict[str, Callable[[], Schema]] = {
     "controller": _controller,
     "sim": _sim,
     "logger": _logger,
     "driver": _driver,
+    "dashboard": _dashboard,
 }
 """{name on the command line: the node's schema}."""
 

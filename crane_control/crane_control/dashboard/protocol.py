@@ -93,12 +93,17 @@ TYPE_NAMES = {
 }
 """rcl_interfaces ParameterType numbers -> the names the wire uses."""
 
-_UNIT = re.compile(r"\[([^\[\]]*)\](?:,[^\[\]]*)?(?: \(one of: [^)]*\))?$")
+_CHOICES_TAIL = re.compile(r" \(one of: [^)]*\)$")
+_RANGE_TAIL = re.compile(r", each element in [\[(][^\])]*[\])]$")
+_UNIT = re.compile(r"\[([^\[\]]*)\]$")
 
 
 def unit_of(description: str) -> str:
-    """The unit a schema descriptor's description ends with (``... [N/m]``), or ""."""
-    m = _UNIT.search(description)
+    """The unit of a schema descriptor's description (``... [N/m]``, before an array's
+    ``, each element in [lo, hi]`` and the choices), or ""
+    (:meth:`crane_msgs_py.runtime.schema.Param.full_description` writes it so)."""
+    text = _RANGE_TAIL.sub("", _CHOICES_TAIL.sub("", description))
+    m = _UNIT.search(text)
     return m.group(1) if m else ""
 
 
