@@ -57,7 +57,9 @@ def test_another_host_header_is_refused(server):
 def _ws(server, origin="own"):
     if origin == "own":
         origin = f"http://127.0.0.1:{server.port}"
-    return connect(f"ws://127.0.0.1:{server.port}/ws", origin=origin, open_timeout=5)
+    return connect(
+        f"ws://127.0.0.1:{server.port}/ws", origin=origin, open_timeout=5, max_queue=None
+    )
 
 
 async def _recv_json(ws, timeout=5.0):

@@ -12,7 +12,7 @@ from helpers import INSTALL, ROOT
 PACKAGES = ("crane_msgs_py", "crane_sim", "crane_control")
 EXECUTABLES = {
     "crane_sim": ("sim", "fake_testbed"),
-    "crane_control": ("controller", "apdsmc", "logger", "driver", "bringup"),
+    "crane_control": ("controller", "apdsmc", "logger", "driver", "bringup", "dashboard"),
 }
 
 

@@ -206,7 +206,7 @@ function control(node, p) {
       const slider = document.createElement("input");
       slider.type = "range"; slider.className = "slider"; slider.dataset.role = "value";
       slider.min = p.min; slider.max = p.max;
-      slider.step = p.step || (p.type === "int" ? 1 : (p.max - p.min) / 1000);
+      slider.step = p.step || (p.type === "int" ? 1 : "any");
       slider.value = p.value;
       slider.oninput = () => { field.value = fmt(Number(slider.value)); };
       slider.onchange = () => set(Number(slider.value));
