@@ -37,6 +37,7 @@ import time
 from pathlib import Path
 
 from crane_control.scenarios import GAINS_FILE, TESTBED_FILE
+from crane_control.tools.browser import CHROMIUM, launch
 from crane_control.tools.checkout import INSTALL, PARAMS, ROOT
 from crane_control.tools.procs import Proc, executable, json_line, stop_all, wait_for
 from crane_control.tools.procstat import CpuWindow
@@ -46,16 +47,6 @@ PHASES = ("without", "ws", "browser")
 WARMUP_S = 3.0
 START_TIMEOUT_S = 60.0
 KICK_PERIOD_S = 2.0
-CHROMIUM = Path("/usr/bin/chromium")
-CHROMIUM_FLAGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
 
 
 KICK = json.dumps({"type": "call_service", "node": "/crane_sim", "service": "kick"})
@@ -117,10 +108,7 @@ def _browser_session(url: str, stop: threading.Event, fps: list[float]) -> None:
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as pw, tempfile.TemporaryDirectory() as profile:
-        b = pw.chromium.launch_persistent_context(
-            profile, executable_path=str(CHROMIUM), headless=True, args=CHROMIUM_FLAGS,
-            viewport={"width": 1400, "height": 860},
-        )  # fmt: skip
+        b = launch(pw, profile)
         page = b.new_page()
         page.goto(url)
         while not stop.wait(1.0):

@@ -17,21 +17,13 @@ import pytest
 from websockets.asyncio.client import connect
 from websockets.exceptions import InvalidStatus
 
+from crane_control.tools.browser import CHROMIUM, launch
+
 from helpers import ROOT, NodeProcess, executable
 
 pytestmark = [pytest.mark.system]
 
 PARAMS = ROOT / "params"
-CHROMIUM = Path("/usr/bin/chromium")
-CHROMIUM_FLAGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
 
 
 def _start(name: str, package: str, exe: str, args: list[str], folder: Path) -> NodeProcess:
@@ -165,10 +157,10 @@ def test_the_wire_against_the_running_nodes(crane):
     assert not out["not_trigger"]["successful"]
 
 
-def _chromium() -> str:
+def _chromium() -> None:
     """Debian's chromium, installed here when missing and root; otherwise the test skips."""
     if CHROMIUM.exists():
-        return str(CHROMIUM)
+        return
     if os.geteuid() != 0 or shutil.which("apt-get") is None:
         pytest.skip(
             "BROWSER TEST SKIPPED: /usr/bin/chromium is missing and this is not root with "
@@ -179,7 +171,6 @@ def _chromium() -> str:
     )
     if r.returncode != 0 or not CHROMIUM.exists():
         pytest.skip(f"BROWSER TEST SKIPPED: apt-get install chromium failed: {r.stderr[-300:]}")
-    return str(CHROMIUM)
 
 
 def _node_value(name: str) -> object:
@@ -210,17 +201,11 @@ def _node_value(name: str) -> object:
 
 @pytest.mark.timeout(900)  # room for apt-get install chromium on a fresh machine
 def test_the_page_in_a_real_browser(crane, tmp_path):
-    chromium = _chromium()
+    _chromium()  # or a loud skip
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as pw:
-        browser = pw.chromium.launch_persistent_context(
-            str(tmp_path / "profile"),  # a fresh --user-data-dir
-            executable_path=chromium,
-            headless=True,
-            args=CHROMIUM_FLAGS,
-            viewport={"width": 1200, "height": 800},
-        )
+        browser = launch(pw, tmp_path / "profile")  # a fresh --user-data-dir
         try:
             page = browser.new_page()
             # generous: on a loaded 2-core VM a frame of the page can take a second
