@@ -2,6 +2,7 @@
 
     scripts/bench_dashboard                      # 30 s per phase: without, ws, browser
     scripts/bench_dashboard --duration 60 --phases without,ws --json dash.json
+    scripts/bench_dashboard --phases without,ws,without,ws    # repeated: the load drifts
 
 Every phase runs ``sim`` + ``apdsmc`` (testbed and Table I parameters, real time at
 1 kHz) for ``--duration`` seconds after a warm-up; the trolley keeps moving (the
@@ -118,8 +119,10 @@ def _browser_session(url: str, stop: threading.Event, fps: list[float]) -> None:
         b.close()
 
 
-def run_phase(out: Path, phase: str, duration: float) -> dict:
-    procs = _loop_procs(out, phase)
+def run_phase(out: Path, phase: str, duration: float, tag: str = "") -> dict:
+    """One phase; ``tag`` names its log files (default: the phase)."""
+    tag = tag or phase
+    procs = _loop_procs(out, tag)
     dash = reader = None
     browser_thread = None
     stop_browser = threading.Event()
@@ -128,7 +131,7 @@ def run_phase(out: Path, phase: str, duration: float) -> dict:
         dash = Proc(
             "dashboard",
             [executable(INSTALL, "crane_control", "dashboard"), "--ros-args", "-p", "port:=0"],
-            out / f"{phase}-dashboard.log",
+            out / f"{tag}-dashboard.log",
         )
         procs.insert(0, dash)
     try:
@@ -190,7 +193,7 @@ def main(argv: list[str]) -> int:
         sys.exit("bench_dashboard: run it through scripts/bench_dashboard (localhost discovery)")
     if "browser" in phases and not CHROMIUM.exists():
         print(f"bench_dashboard: NOTE: {CHROMIUM} missing: the browser phase is skipped")
-        phases.remove("browser")
+        phases = [ph for ph in phases if ph != "browser"]
     hold_domain_or_exit("scripts/bench_dashboard")
     stamp = dt.datetime.now()
     out = ROOT / "runs" / f"bench-dashboard-{stamp:%Y%m%d-%H%M%S}"
@@ -198,14 +201,17 @@ def main(argv: list[str]) -> int:
     data: dict = {"meta": {"date": stamp.isoformat(timespec="seconds"),
                            "command": "scripts/bench_dashboard " + " ".join(argv),
                            "cpus": os.cpu_count(), "logs": str(out)}}  # fmt: skip
-    for phase in phases:
-        print(f"  {phase} ...", flush=True)
-        data[phase] = run_phase(out, phase, a.duration)
+    keys = []  # a phase may be repeated (without,ws,without,ws): the load drifts
+    for i, phase in enumerate(phases):
+        key = phase if phase not in keys else f"{phase}#{phases[:i].count(phase) + 1}"
+        keys.append(key)
+        print(f"  {key} ...", flush=True)
+        data[key] = run_phase(out, phase, a.duration, tag=f"{i}-{phase}")
     print()
     print("| phase | dashboard CPU % of a core | main thread % | sim missed updates | missed % "
           "| states/s to the page | page fps | machine busy % | load 1 min |")  # fmt: skip
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
-    for phase in phases:
+    for phase in keys:
         r = data[phase]
         cpu = r["cpu_pct"].get("dashboard")
         main_ = r["cpu_main_thread_pct"].get("dashboard")

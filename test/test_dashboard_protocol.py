@@ -142,3 +142,11 @@ def test_the_dashboards_pure_parts_import_no_ros(module):
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr[-500:]
+
+
+@pytest.mark.parametrize("args", [["--phases", "nope"], ["--duration", "0"]])
+def test_bench_dashboard_refuses_bad_options_with_status_2(args):
+    script = ROOT / "scripts" / "bench_dashboard.py"
+    r = subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert "unknown phase" in r.stderr or "--duration must be > 0" in r.stderr

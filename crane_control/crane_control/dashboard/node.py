@@ -1,9 +1,8 @@
 """The dashboard node ``crane_dashboard`` (executable ``dashboard``): the page's ROS side.
 
-It keeps out of the 1 kHz loop's way: ``controller_state`` arrives as raw bytes and the
-callback only keeps the newest buffer; the node lets its events wait
-(:data:`EVENT_LATENCY_S`, see :func:`crane_msgs_py.runtime.executor.run_nodes`) and, at
-``rate``, decodes that one record with the contract's codec and hands the JSON to the
+It keeps out of the 1 kHz loop's way: ``controller_state`` is a polled subscription (no
+callback: the executor is not woken by it), taken as raw bytes at ``rate``; the newest
+record is decoded with the contract's codec and hands the JSON to the
 server's thread (:mod:`crane_control.dashboard.server`), which sends it to each page without
 ever blocking this thread. Every parameter change a page asks for goes through the target
 node's own ``set_parameters`` service, every button through its Trigger service; requests
@@ -25,7 +24,13 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
-from rclpy.qos import qos_profile_parameter_events
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_profile_parameter_events,
+)
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
@@ -35,8 +40,8 @@ from crane_control.dashboard.server import DashboardServer
 from crane_control.dashboard.settings import CRANE_NODES, LOOPBACK_HOSTS, NODE_NAME, SCHEMA
 from crane_control.laws import LAW_NAMES
 from crane_msgs_py.controller_state import RecordDecoder
-from crane_msgs_py.qos import DIAGNOSTICS_QOS, RECORD_QOS
-from crane_msgs_py.runtime.executor import StartupError, run_nodes
+from crane_msgs_py.qos import DIAGNOSTICS_QOS
+from crane_msgs_py.runtime.executor import PolledSubscription, StartupError, run_nodes
 from crane_msgs_py.runtime.params import LiveParameters
 from crane_msgs_py.topics import CONTROLLER_STATE, DIAGNOSTICS, PARAMETER_EVENTS
 
@@ -48,8 +53,31 @@ thread, not 1000."""
 DIAGNOSTICS_PERIOD_S = 0.5
 """The page's diagnostics are sent at most this often [s]."""
 
+DIAGNOSTICS_STALE_S = 5.0
+"""A status not repeated for this long is shown STALE (level 3): its node may be gone [s]."""
+
+STALE = 3
+
 REQUEST_TIMEOUT_S = 5.0
 """A set or a service call without an answer after this long is reported as failed [s]."""
+
+RECORDS_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+"""controller_state for the page: only the newest record counts, so a short queue (the
+publisher's is RECORD_QOS, reliable: a reliable reader matches it)."""
+
+
+class RawPolledSubscription(PolledSubscription):
+    """A :class:`PolledSubscription` whose messages are taken as serialised bytes."""
+
+    def take_raw(self) -> bytes | None:
+        got = self._sub.handle.take_message(self._type, True)
+        return None if got is None else got[0]
+
 
 STATIC = {
     "/": ("index.html", "text/html; charset=utf-8"),
@@ -109,8 +137,10 @@ class DashboardNode(Node):
             sticky="hello",
         )
 
-        self.create_subscription(
-            Float64MultiArray, CONTROLLER_STATE, self._on_record, RECORD_QOS, raw=True
+        # Polled, not a callback: the executor never hears of the 1000 records a second;
+        # the tick takes what queued and keeps the newest (docs/dashboard.md, "Cost").
+        self._records_sub = RawPolledSubscription(
+            self, Float64MultiArray, CONTROLLER_STATE, RECORDS_QOS
         )
         self.create_subscription(
             DiagnosticArray, DIAGNOSTICS, self._on_diagnostics, DIAGNOSTICS_QOS
@@ -124,13 +154,9 @@ class DashboardNode(Node):
 
     def on_shutdown(self) -> None:
         self.server.stop()
+        self._records_sub.destroy()
 
     # -- callbacks: no work beyond keeping what came --
-
-    def _on_record(self, buf: bytes) -> None:
-        self.events_handled += 1
-        self.records += 1
-        self._latest = buf
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         self.events_handled += 1
@@ -141,6 +167,7 @@ class DashboardNode(Node):
                 "node": st.name.split(":", 1)[0].strip(),
                 "level": level,
                 "message": st.message,
+                "received": time.monotonic(),
             }
         self._diag_dirty = True
 
@@ -165,8 +192,12 @@ class DashboardNode(Node):
     def _on_tick(self) -> None:
         self.events_handled += 1
         now = time.monotonic()
+        take = self._records_sub.take_raw
+        while (got := take()) is not None:
+            self.records += 1
+            self._latest = got
         buf = self._latest
-        if buf is not None and buf is not self._sent_buf:
+        if buf is not None and buf is not self._sent_buf and self.server.clients:
             self._sent_buf = buf
             try:
                 labels, values = self._decoder.decode(buf)
@@ -188,9 +219,19 @@ class DashboardNode(Node):
                 break
             self._handle(client, request, now)
         self._poll_pending(now)
-        if self._diag_dirty and now - self._diag_sent >= DIAGNOSTICS_PERIOD_S:
+        stale = any(
+            now - d["received"] > DIAGNOSTICS_STALE_S and d["level"] != STALE
+            for d in self._diag.values()
+        )
+        if (self._diag_dirty or stale) and now - self._diag_sent >= DIAGNOSTICS_PERIOD_S:
             self._diag_dirty, self._diag_sent = False, now
-            status = [self._diag[k] for k in sorted(self._diag)]
+            status = []
+            for k in sorted(self._diag):
+                d = self._diag[k]
+                if now - d["received"] > DIAGNOSTICS_STALE_S and d["level"] != STALE:
+                    d["level"] = STALE
+                    d["message"] = f"no status for {DIAGNOSTICS_STALE_S:g} s; last: {d['message']}"
+                status.append({k: v for k, v in d.items() if k != "received"})
             self.server.broadcast(
                 dumps({"type": "diagnostics", "status": status}), sticky="diagnostics"
             )
