@@ -124,28 +124,31 @@ def test_three_clients_at_once_each_get_the_broadcasts_and_their_own_replies(ser
 
 
 def test_a_busy_page_gets_the_newest_state_not_every_one(server):
+    """A page that does not read: 2000 states of 50 kB (100 MB) are offered while it does
+    not, far more than the socket buffers hold; it then gets the states that fitted and the
+    newest, in order, not all 2000."""
+    pad = "x" * 50_000
+
     async def go():
-        async with _ws(server) as ws:
-            await asyncio.sleep(0.2)  # the server knows the client
-            for i in range(2000):
-                server.broadcast(json.dumps({"type": "state", "i": i}), latest="state")
+        url = f"ws://127.0.0.1:{server.port}/ws"
+        origin = f"http://127.0.0.1:{server.port}"
+        async with connect(url, origin=origin, max_queue=1, max_size=None) as ws:
+            await asyncio.sleep(0.3)  # the server knows the client
+            for i in range(2000):  # this loop blocks the client: it reads nothing meanwhile
+                server.broadcast(json.dumps({"type": "state", "i": i, "pad": pad}), latest="state")
             server.broadcast('{"type": "end"}')
             seen = []
-            while True:
-                m = await _recv_json(ws)
-                if m["type"] == "end":
-                    break
-                seen.append(m["i"])
-            await asyncio.sleep(0.3)
             try:
                 while True:
-                    seen.append((await _recv_json(ws, 0.5))["i"])
+                    m = await _recv_json(ws, 3.0)
+                    if m["type"] == "state":
+                        seen.append(m["i"])
             except TimeoutError:
                 pass
             return seen
 
     seen = asyncio.run(go())
-    assert seen and seen[-1] == 1999 and len(seen) < 100, seen[:20]
+    assert seen and seen[-1] == 1999 and len(seen) < 1000, (len(seen), seen[:20])
     assert seen == sorted(seen)
 
 
