@@ -91,7 +91,8 @@ def test_update_rewrites_only_the_marked_block(tmp_path):
 def test_bad_input_is_one_error_line_and_exit_2(tmp_path, capsys):
     assert main(["driverr"]) == 2
     err = capsys.readouterr().err
-    assert err == "error: unknown node 'driverr': one of controller, sim, logger, driver\n"
+    names = "controller, sim, logger, driver, dashboard"
+    assert err == f"error: unknown node 'driverr': one of {names}\n"
     plain = tmp_path / "plain.md"
     plain.write_text("no markers here\n")
     assert main(["controller", "--update", str(plain)]) == 2
