@@ -11,10 +11,17 @@ logger started late, a record after a law switch) can name every value without k
 the law. The record starts with :data:`CONTROLLER_STATE_HEADER`; the law's own entries
 follow. Why this form and not a typed ``.msg``: ``docs/decisions.md``.
 
+Several records in one message (the controller sends its records in batches, one message
+every few steps, to save the middleware's per-message work): the same form with
+``dim[i].size`` = the number of records n and ``data`` = the n records one after the other
+(entry i of record k is ``data[k * len(dim) + i]``), so ``ros2 topic echo`` still shows every
+name and a one-record message is byte for byte the form above (``size`` 1).
+:meth:`RecordDecoder.records` yields every record of a message.
+
 Cheap at 1 kHz: the labels change only at a law switch, so :class:`RecordEncoder` lays out
-the bytes before the data once per label set, and each record appends its doubles (the
-data sequence is the message's last field). :class:`RecordDecoder` remembers the layout
-bytes of the previous message and, when they match, reads the values with one
+the bytes before the data once per label set (and batch size), and each message appends its
+doubles (the data sequence is the message's last field). :class:`RecordDecoder` remembers
+the layout bytes of the previous message and, when they match, reads the values with one
 ``struct.unpack_from``.
 """
 
@@ -71,10 +78,11 @@ def check_labels(labels: Sequence[str]) -> str:
 
 
 class RecordEncoder:
-    """Serialised controller_state records for one label set, ready for ``publish``.
+    """Serialised controller_state messages for one label set, ready for ``publish``.
 
-    ``encode(values)`` returns the bytes of the message (little-endian plain CDR); rclpy
-    publishes ``bytes`` as they are. Raises ValueError at construction for labels that
+    ``encode(values)`` returns the bytes of a one-record message, ``encode_many(flat, n)``
+    those of n records given one after the other in ``flat`` (little-endian plain CDR);
+    rclpy publishes ``bytes`` as they are. Raises ValueError at construction for labels that
     :func:`check_labels` refuses.
     """
 
@@ -84,39 +92,68 @@ class RecordEncoder:
         if reason:
             raise ValueError(reason)
         self.labels = labels
+        self._prefixes: dict[int, tuple[bytes, struct.Struct]] = {}
+        self._prefix, self._struct = self._layout(1)
+
+    def _layout(self, n: int) -> tuple[bytes, struct.Struct]:
+        """The bytes before the data of an n-record message, and the data's Struct."""
+        got = self._prefixes.get(n)
+        if got is not None:
+            return got
+        labels = self.labels
         out = bytearray(CDR_LE)
         out += struct.pack("<I", len(labels))
         for lab in labels:
             raw = lab.encode("ascii") + b"\x00"
             out += struct.pack("<I", len(raw)) + raw
             out += bytes(aligned(len(out), 4) - len(out))
-            out += struct.pack("<II", 1, 1)  # size, stride
-        out += struct.pack("<II", 0, len(labels))  # data_offset, number of values
+            out += struct.pack("<II", n, 1)  # size (records), stride
+        out += struct.pack("<II", 0, n * len(labels))  # data_offset, number of values
         out += bytes(aligned(len(out), 8) - len(out))
-        self._prefix = bytes(out)
-        self._struct = struct.Struct(f"<{len(labels)}d")
+        got = (bytes(out), struct.Struct(f"<{n * len(labels)}d"))
+        if len(self._prefixes) < 64:  # a controller uses one or two batch sizes
+            self._prefixes[n] = got
+        return got
 
     def encode(self, values: Sequence[float]) -> bytes:
-        """The record of ``values`` (one per label, in label order)."""
+        """The one-record message of ``values`` (one per label, in label order)."""
         try:
             return self._prefix + self._struct.pack(*values)
         except struct.error as e:
             raise ValueError(f"{len(self.labels)} labels but {len(values)} values: {e}") from e
 
+    def encode_many(self, flat: Sequence[float], n: int) -> bytes:
+        """The message of ``n`` >= 1 records whose values are given one record after the
+        other in ``flat`` (``n * len(labels)`` floats)."""
+        if n < 1 or len(flat) != n * len(self.labels):
+            raise ValueError(
+                f"{n} records of {len(self.labels)} labels but {len(flat)} values"
+            )
+        prefix, st = self._layout(n)
+        try:
+            return prefix + st.pack(*flat)
+        except struct.error as e:
+            raise ValueError(f"controller_state batch not encoded: {e}") from e
+
 
 class RecordDecoder:
-    """Decodes serialised controller_state records into ``(labels, values)``.
+    """Decodes serialised controller_state messages into their labels and records.
 
     Reads any plain-CDR Float64MultiArray (either byte order). Layout (alignment relative
     to the byte after the encapsulation header): ``uint32 n_dim``; per dim ``string label``
     (uint32 length with the NUL, the bytes, pad to 4), ``uint32 size``, ``uint32 stride``;
-    ``uint32 data_offset``; ``uint32 n``; pad to 8; ``float64 data[n]``.
+    ``uint32 data_offset``; ``uint32 n``; pad to 8; ``float64 data[n]``. A message holds k
+    records when every dim's ``size`` is k and ``n`` is k times the number of dims;
+    otherwise it is read as one record (whose value count :func:`record_dict` checks).
 
-    A message whose length and layout bytes (padding masked out: serialisers need not
-    initialise it) match the previous one is decoded with a single ``struct.unpack_from``,
-    and the *same* ``labels`` tuple object is returned, so a caller can compare label sets
-    by identity first. Raises ValueError for a message that is not such an array. It does
-    not judge the labels (see :func:`check_labels`) nor compare their number to the values.
+    :meth:`records` returns ``(labels, records)``, every record of the message as a tuple
+    of floats in order; :meth:`decode` returns ``(labels, values)`` of the message's last
+    (newest) record, which is all a display needs. A message whose length and layout bytes
+    (padding masked out: serialisers need not initialise it) match the previous one is
+    decoded with a single ``struct`` call, and the *same* ``labels`` tuple object is
+    returned, so a caller can compare label sets by identity first. Raises ValueError for
+    a message that is not such an array. It does not judge the labels (see
+    :func:`check_labels`).
     """
 
     def __init__(self) -> None:
@@ -127,16 +164,36 @@ class RecordDecoder:
         self._labels: tuple[str, ...] = ()
         self._unpack: Callable[[bytes, int], tuple[float, ...]] = struct.Struct("<0d").unpack_from
         self._data_pos = 0
+        self._n_records = 1
+        self._last_pos = 0
+        self._one = self._unpack
+        self._record_struct = struct.Struct("<0d")
 
-    def decode(self, buf: bytes) -> tuple[tuple[str, ...], tuple[float, ...]]:
-        if (
+    def _known(self, buf: bytes) -> bool:
+        return (
             len(buf) == self._size
             and int.from_bytes(buf[: self._key_len], "little") & self._mask == self._key
-        ):
-            return self._labels, self._unpack(buf, self._data_pos)
-        return self._parse(buf)
+        )
 
-    def _parse(self, buf: bytes) -> tuple[tuple[str, ...], tuple[float, ...]]:
+    def decode(self, buf: bytes) -> tuple[tuple[str, ...], tuple[float, ...]]:
+        """``(labels, values)`` of the message's last record."""
+        if not self._known(buf):
+            self._parse(buf)
+        if self._n_records == 1:
+            return self._labels, self._unpack(buf, self._data_pos)
+        return self._labels, self._one(buf, self._last_pos)
+
+    def records(self, buf: bytes) -> tuple[tuple[str, ...], tuple[tuple[float, ...], ...]]:
+        """``(labels, records)``: every record of the message, oldest first."""
+        if not self._known(buf):
+            self._parse(buf)
+        if self._n_records == 1:
+            return self._labels, (self._unpack(buf, self._data_pos),)
+        start = self._data_pos
+        end = start + self._record_struct.size * self._n_records
+        return self._labels, tuple(self._record_struct.iter_unpack(memoryview(buf)[start:end]))
+
+    def _parse(self, buf: bytes) -> None:
         e = endian(buf)
         u32 = struct.Struct(e + "I").unpack_from
         pos = HEADER_LEN
@@ -154,6 +211,7 @@ class RecordDecoder:
             if n_dim > len(buf):
                 raise ValueError(f"{n_dim} dimensions in a {len(buf)}-byte message")
             labels = []
+            sizes = set()
             for _ in range(n_dim):
                 (n_chars,) = u32(buf, pos)
                 pos += 4
@@ -162,6 +220,7 @@ class RecordDecoder:
                     raise ValueError("a label is not a NUL-terminated string")
                 labels.append(raw[:-1].decode("utf-8", "replace"))
                 pos = align(pos + n_chars, 4)
+                sizes.add(u32(buf, pos)[0])
                 pos += 8  # size, stride
             pos += 4  # data_offset
             (n,) = u32(buf, pos)
@@ -171,9 +230,11 @@ class RecordDecoder:
             if pos + 8 * n > len(buf):
                 raise ValueError(f"{n} values do not fit in a {len(buf)}-byte message")
             unpack = struct.Struct(f"{e}{n}d").unpack_from
-            values = unpack(buf, pos)
         except struct.error as err:
             raise ValueError(f"truncated Float64MultiArray: {err}") from err
+        k = sizes.pop() if len(sizes) == 1 else 1
+        if not (k > 1 and k * n_dim == n):
+            k = 1
         mask = bytearray(b"\xff" * key_len)
         for a, b in pads:
             mask[a : min(b, key_len)] = bytes(max(0, min(b, key_len) - a))
@@ -184,7 +245,10 @@ class RecordDecoder:
         self._labels = tuple(labels)
         self._unpack = unpack
         self._data_pos = pos
-        return self._labels, values
+        self._n_records = k
+        self._record_struct = struct.Struct(f"{e}{n_dim}d")
+        self._one = self._record_struct.unpack_from
+        self._last_pos = pos + (k - 1) * 8 * n_dim
 
 
 def record_dict(labels: Sequence[str], values: Sequence[float]) -> dict[str, float]:
@@ -195,6 +259,13 @@ def record_dict(labels: Sequence[str], values: Sequence[float]) -> dict[str, flo
 
 
 def decode_record(buf: bytes) -> dict[str, float]:
-    """``{label: value}`` of one serialised record (a fresh decoder: for tests and tools,
-    not for a 1 kHz loop, which keeps one :class:`RecordDecoder`)."""
+    """``{label: value}`` of the last record of a serialised message (a fresh decoder: for
+    tests and tools, not for a 1 kHz loop, which keeps one :class:`RecordDecoder`)."""
     return record_dict(*RecordDecoder().decode(buf))
+
+
+def decode_records(buf: bytes) -> list[dict[str, float]]:
+    """``{label: value}`` of every record of a serialised message, oldest first (a fresh
+    decoder, as :func:`decode_record`)."""
+    labels, recs = RecordDecoder().records(buf)
+    return [record_dict(labels, r) for r in recs]
