@@ -134,6 +134,20 @@ def pytest_runtest_call(item: pytest.Item):
         rclpy.init = real_init
 
 
+@pytest.fixture(autouse=True)
+def _normal_scheduling_in_the_test_process(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Nodes built inside the pytest process (harnesses) do not put it under SCHED_FIFO:
+    a real-time pytest would starve the machine's other work. The nodes' own processes
+    (``start_node``, the scripts) keep their ``realtime_priority``."""
+    from crane_msgs_py.runtime import realtime
+
+    monkeypatch.setattr(
+        realtime,
+        "request_fifo_for_process",
+        lambda priority: (False, "normal scheduling (inside the test process)"),
+    )
+
+
 @pytest.fixture
 def start_node(tmp_path: Path) -> Iterator[Callable[..., NodeProcess]]:
     """Factory: ``start_node("crane_sim", "sim", "-p", "rate:=500.0")`` starts an installed

@@ -143,7 +143,9 @@ class Harness:
         self.t.create_subscription(
             Float64MultiArray,
             CONTROLLER_STATE,
-            lambda buf: self.records.append(record_dict(*decoder.decode(buf))),
+            lambda buf: self.records.extend(
+                record_dict(labels, r) for labels, rs in [decoder.records(buf)] for r in rs
+            ),
             CONTROL_QOS,
             raw=True,
         )
@@ -334,6 +336,24 @@ def test_lockstep_through_the_node_is_the_pure_model_run_with_one_record_per_for
     assert last["force_n"] == forces[-1] and last["saturated"] == 0.0
     for lab in record_labels(LAWS["apdsmc"]):
         assert last[lab] == pytest.approx(ref.record[lab][-1], abs=1e-12)
+
+
+@needs_apdsmc
+def test_batched_records_are_every_record_in_order_and_the_rest_follows_a_stop(make_harness):
+    h = make_harness(overrides={"record_batch": 10})
+    n, s, f, forces = 505, REST, 0.0, []
+    for k in range(n):
+        f = h.exchange(lockstep_stamp_ns(k, DT), s, effort=f, record=False)
+        forces.append(f)
+        s = rk4_step(s, f, DT, PLANT)
+    assert h.spin_until(lambda: len(h.records) >= 500)
+    assert len(h.records) in (500, 505)  # the last 5 wait for the stale watchdog (10 ms)
+    assert h.spin_until(lambda: len(h.records) == n), "the last partial batch stayed behind"
+    assert [r["seq"] for r in h.records] == list(range(n))
+    assert [r["force_n"] for r in h.records] == forces
+    assert_same(forces, list(reference("apdsmc", n).force), "batched records, same forces")
+    _, v = h.wait_diag(lambda d, v: v["record_messages"] == "51", "51 record messages")
+    assert v["record_batch"] == "10" and v["realtime_granted"] == "False"
 
 
 @pytest.mark.parametrize("law", sorted(TEST_LAWS))

@@ -87,6 +87,9 @@ def controller_status(node, regular: bool = True) -> DiagnosticStatus:
         ("last_law_error", node.loop.last_error),
         ("record_errors", node.record_errors),
         ("moves_started", c.restarts),
+        ("record_batch", node.records.size),
+        ("record_messages", node.records.messages),
+        *node.scheduling.diagnostics(),
     ]
     st.values = [KeyValue(key=k, value=str(v)) for k, v in kv]
     return st

@@ -40,16 +40,14 @@ from crane_control.controller_params import (
 from crane_control.laws import LAW_IDS, LAWS
 from crane_control.laws.base import ControlLaw
 from crane_control.loop import ControlLoop, record_labels
+from crane_control.record_batch import RecordBatcher
 from crane_control.stale_watchdog import StaleWatchdog
-from crane_msgs_py.controller_state import (
-    CONTROLLER_STATE_HEADER,
-    RecordEncoder,
-    check_labels,
-)
+from crane_msgs_py.controller_state import CONTROLLER_STATE_HEADER, check_labels
 from crane_msgs_py.convert import crane_state_from_joint_state
 from crane_msgs_py.qos import CONTROL_QOS, DIAGNOSTICS_QOS, RECORD_QOS
 from crane_msgs_py.runtime.executor import StartupError, run_nodes
 from crane_msgs_py.runtime.params import LiveParameters
+from crane_msgs_py.runtime.realtime import ProcessScheduling
 from crane_msgs_py.topics import (
     CONTROLLER_STATE,
     DIAGNOSTICS,
@@ -130,6 +128,7 @@ class ControllerNode(Node):
         self._seq = 0
         self._last_urgent = -math.inf
         self.diag_window = (time.monotonic(), 0, {})
+        self.scheduling = ProcessScheduling()
 
         self.params = LiveParameters(self, validate=self._validate, apply=self._apply)
         self._declare(default_law)
@@ -143,13 +142,13 @@ class ControllerNode(Node):
             max_force=self._values["max_force"],
             max_gap=self._values["max_gap"],
         )
-        self._law_changed()
 
         self._force_msg = Float64()
         self._force_pub = self.create_publisher(Float64, FORCE_COMMAND, CONTROL_QOS)
         # A deep writer history (qos.RECORD_DEPTH): with depth 10 a logger that
         # stalls for 10 ms (disk, a loaded machine) would lose records at the writer.
         self._state_pub = self.create_publisher(Float64MultiArray, CONTROLLER_STATE, RECORD_QOS)
+        self.records = RecordBatcher(self._state_pub.publish, int(self._values["record_batch"]))
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
         self._reset_srv = self.create_service(Trigger, "~/reset", self._on_reset)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -162,6 +161,10 @@ class ControllerNode(Node):
         self._sub = self.create_subscription(
             JointState, JOINT_STATES, self._on_joint_state, CONTROL_QOS
         )
+        self._law_changed()
+        # Every thread of the process (the middleware's receive threads carry the samples
+        # and the commands): they exist once the subscription and the publishers do.
+        self.scheduling.apply(int(self._values["realtime_priority"]), self._log)
         self._ready = True
         self._log.info(
             f"law '{self._law.name}', target {self.loop.target:g} m, max_force "
@@ -236,7 +239,7 @@ class ControllerNode(Node):
 
     def _law_changed(self) -> None:
         self._labels = CONTROLLER_STATE_HEADER + self.loop.labels
-        self._encoder = RecordEncoder(self._labels)
+        self.records.set_labels(self._labels)  # sends the old law's pending records
         self._law_id = float(LAW_IDS.get(self._law.name, -1))
 
     # --- the hot path: one sample in, one force out ---------------------------------------
@@ -270,22 +273,20 @@ class ControllerNode(Node):
         seq = self._seq
         self._seq = seq + 1
         try:
-            self._state_pub.publish(
-                self._encoder.encode(
-                    (
-                        state.stamp,
-                        seq,
-                        self._law_id,
-                        state.x,
-                        state.x_dot,
-                        state.theta,
-                        state.theta_dot,
-                        loop.target,
-                        r.force_raw,
-                        r.force,
-                        1.0 if r.saturated else 0.0,
-                        *loop.record(),
-                    ),
+            self.records.add(
+                (
+                    state.stamp,
+                    seq,
+                    self._law_id,
+                    state.x,
+                    state.x_dot,
+                    state.theta,
+                    state.theta_dot,
+                    loop.target,
+                    r.force_raw,
+                    r.force,
+                    1.0 if r.saturated else 0.0,
+                    *loop.record(),
                 )
             )
         except Exception as e:  # a law's record that does not match its labels
@@ -337,6 +338,7 @@ class ControllerNode(Node):
 
     def _on_stale(self, age: float) -> None:
         self.stale_episodes += 1
+        self.records.flush()  # the plant stopped: no record waits for a batch to fill
         self._log.warning(
             f"stale input: no joint_states sample for {age * 1e3:.0f} ms "
             f"(stale_timeout {float(self._values['stale_timeout']) * 1e3:g} ms); "
@@ -391,7 +393,9 @@ class ControllerNode(Node):
 
     def on_shutdown(self) -> None:
         """Called by the runtime on SIGINT/SIGTERM while publishing still works: the last
-        command is zero force (then a grace of at most SHUTDOWN_ACK_TIMEOUT)."""
+        command is zero force (then a grace of at most SHUTDOWN_ACK_TIMEOUT); the pending
+        records go out first."""
+        self.records.flush()
         fm = self._force_msg
         fm.data = 0.0
         self._force_pub.publish(fm)

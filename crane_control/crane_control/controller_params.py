@@ -6,7 +6,8 @@ node (:mod:`crane_control.controller_node`) declares exactly it, the parameter-f
 ``docs/controller.md`` is printed from it (:mod:`crane_control.paramdoc`). Parameters:
 
 - ``law``: the active law, one of :data:`crane_control.laws.LAWS`;
-- the settings of :data:`SETTINGS` (target, travel limits, saturation, gaps, stale input);
+- the settings of :data:`SETTINGS` (target, travel limits, saturation, gaps, stale input,
+  records per ``controller_state`` message, real-time scheduling);
 - ``plant.<field>`` (:data:`PLANT`): the nominal plant of the model-based laws, the fields
   of :class:`~crane_sim.model.CraneParams` with the units, defaults and ranges of
   :data:`~crane_sim.model.PARAMS`;
@@ -29,6 +30,8 @@ from crane_control.driver_config import DriverConfig
 from crane_control.laws import LAWS
 from crane_control.laws.base import ControlLaw
 from crane_control.loop import DEFAULT_MAX_FORCE, DEFAULT_MAX_GAP, LOOP_SETTINGS
+from crane_control.record_batch import MAX_BATCH
+from crane_msgs_py.runtime.realtime import priority_param
 from crane_msgs_py.runtime.schema import Param, Schema, by_name, check_values
 from crane_sim.model import PARAM_UNITS, PARAMS, CraneParams
 
@@ -40,6 +43,8 @@ DEFAULT_TARGET = 0.6
 DEFAULT_STALE_TIMEOUT = 0.01
 """No sample for this long [s] is reported as stale input (10 periods at 1 kHz)."""
 STALE_TIMEOUT_MAX = 10.0
+DEFAULT_RECORD_BATCH = 1
+"""controller_state records per message by default (docs/performance.md)."""
 TRAVEL_LIMIT = 100.0
 """|travel_min|, |travel_max|, |target_position| <= this [m] (the driver's own bound)."""
 _DRIVER = DriverConfig()
@@ -100,6 +105,17 @@ SETTINGS: dict[str, Param] = {
             STALE_TIMEOUT_MAX,
             strict_lo=True,
         ),
+        Param(
+            "record_batch",
+            DEFAULT_RECORD_BATCH,
+            "steps",
+            "controller_state records per message (the logger is not in the loop: a batch "
+            "saves a message per step)",
+            1,
+            MAX_BATCH,
+            read_only=True,
+        ),
+        priority_param("the controller's"),
     )
 }
 """The node's settings besides the law, the plant and the gains."""

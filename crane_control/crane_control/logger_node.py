@@ -197,11 +197,13 @@ class CraneLogger(Node):
     def _on_record(self, buf: bytes) -> None:
         self.events_handled += 1
         try:
-            labels, values = self._decoder.decode(buf)
+            labels, records = self._decoder.records(buf)  # one or a batch
         except ValueError as e:
             self.log.reject(str(e))
             return
-        self.log.add_record(labels, values)
+        add = self.log.add_record
+        for values in records:
+            add(labels, values)
 
     def _on_sample(self, buf: bytes) -> None:
         self.events_handled += 1

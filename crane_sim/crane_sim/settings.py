@@ -4,7 +4,7 @@ A tuple of :class:`~crane_msgs_py.runtime.schema.Param`: the crane's physical pa
 (:data:`PHYSICAL`: the fields of :class:`crane_sim.model.CraneParams` with the units and
 ranges of :data:`crane_sim.model.PARAM_RANGES`), then every other parameter of the
 ``crane_sim`` node (:data:`SETTINGS`: initial state, clock mode, timing, disturbance,
-lock-step set-up). The node declares exactly it
+lock-step set-up, scheduling). The node declares exactly it
 (:meth:`~crane_msgs_py.runtime.params.LiveParameters.declare_schema`), each value is checked
 by its Param and :func:`validate_settings` adds the one rule that ties two values together
 (the disturbance window); ``crane_control.paramfiles`` checks parameter files against it
@@ -17,6 +17,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import fields
 
+from crane_msgs_py.runtime.realtime import priority_param
 from crane_msgs_py.runtime.schema import Param, Schema, by_name, check_values
 from crane_sim.model import PARAMS, CraneParams, PayloadPulse, PlantState
 
@@ -108,6 +109,7 @@ SETTINGS: Schema = (
         "lockstep: joint_states subscribers to wait for before state 0", 0, 100,
         read_only=True,
     ),
+    priority_param("the simulator's"),
 )  # fmt: skip
 """The simulator's parameters beside the physical ones."""
 

@@ -48,6 +48,7 @@ from crane_msgs_py.convert import JointStateWriter, nanoseconds_to_stamp
 from crane_msgs_py.qos import CLOCK_QOS, CONTROL_QOS, DIAGNOSTICS_QOS
 from crane_msgs_py.runtime.executor import PolledSubscription, StartupError, main_for
 from crane_msgs_py.runtime.params import LiveParameters
+from crane_msgs_py.runtime.realtime import ProcessScheduling
 from crane_msgs_py.topics import (
     CLOCK,
     DIAGNOSTICS,
@@ -164,6 +165,10 @@ class CraneSimNode(Node):
         )
         self._was_timed_out: bool | None = None
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics, clock=self._steady)
+        # every thread of the process: the samples and the answers pass through the
+        # middleware's threads as well as this one
+        self.scheduling = ProcessScheduling()
+        self.scheduling.apply(int(v["realtime_priority"]), self.get_logger())
         self.get_logger().info(
             f"{self._mode} at {self._rate:g} Hz; m_p = {v['payload_mass']:g} kg, "
             f"l = {v['cable_length']:g} m; command_timeout = {v['command_timeout']:g} s"
@@ -342,6 +347,7 @@ class CraneSimNode(Node):
         status.hardware_id = "crane_sim"
         status.level = DiagnosticStatus.WARN if problems else DiagnosticStatus.OK
         status.message = "; ".join(problems) if problems else "running"
+        pairs = [*pairs, *self.scheduling.diagnostics()]
         status.values = [KeyValue(key=k, value=val) for k, val in pairs]
         msg = DiagnosticArray()
         msg.header.stamp = self._system.now().to_msg()

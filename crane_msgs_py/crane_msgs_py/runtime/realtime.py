@@ -106,3 +106,58 @@ def current_policy() -> str:
     policy = os.sched_getscheduler(0)
     names = {os.SCHED_OTHER: "SCHED_OTHER", os.SCHED_FIFO: "SCHED_FIFO", os.SCHED_RR: "SCHED_RR"}
     return f"{names.get(policy, str(policy))} {os.sched_getparam(0).sched_priority}"
+
+
+LOOP_PRIORITY = 40
+"""Default ``realtime_priority`` of the control loop's processes (the controller, the
+simulator): below the hardware driver's 50, so on the testbed the driver's device thread and
+its watchdog still preempt the controller."""
+
+
+def priority_param(who: str, default: int = LOOP_PRIORITY):
+    """The read-only ``realtime_priority`` parameter of a node (``who``: "the controller's")."""
+    from crane_msgs_py.runtime.schema import Param  # (schema is pure too; kept lazy here)
+
+    return Param(
+        "realtime_priority",
+        default,
+        "1",
+        f"SCHED_FIFO priority of {who} threads (0: normal scheduling; refused without "
+        "CAP_SYS_NICE: a warning, then normal scheduling)",
+        0,
+        MAX_PRIORITY,
+        read_only=True,
+    )
+
+
+class ProcessScheduling:
+    """What :func:`request_fifo_for_process` gave a node: for its log and /diagnostics.
+
+    ``apply(priority, log)`` asks for the priority (all threads of the process, the
+    middleware's as well as the executor's: the loop runs through all of them), logs the
+    outcome (``log.warning`` when refused, ``log.info`` when granted; ``log`` is any object
+    with those methods, e.g. an rclpy logger) and keeps it in :attr:`granted` and
+    :attr:`status`.
+    """
+
+    def __init__(self) -> None:
+        self.requested = 0
+        self.granted = False
+        self.status = "normal scheduling (not requested yet)"
+
+    def apply(self, priority: int, log) -> bool:
+        self.requested = priority
+        self.granted, self.status = request_fifo_for_process(priority)
+        if priority and not self.granted:
+            log.warning(self.status)
+        elif self.granted:
+            log.info(self.status)
+        return self.granted
+
+    def diagnostics(self) -> list[tuple[str, str]]:
+        """The key/value pairs for a DiagnosticStatus."""
+        return [
+            ("scheduling", self.status),
+            ("realtime_priority", str(self.requested)),
+            ("realtime_granted", str(self.granted)),
+        ]
