@@ -60,12 +60,13 @@ from crane_control.tools.bench import (
     suite_result,
     table,
 )
+from crane_control.tools.bench_ab import VARIANTS, ab_table, check_variants
 from crane_control.tools.checkout import INSTALL, PARAMS, ROOT
 from crane_control.tools.procs import Proc, executable, json_line, stop_all, wait_for
 from crane_control.tools.procstat import CpuWindow
 from crane_control.tools.runs import csv_rows
 from crane_msgs_py.runtime.domain import hold_domain_or_exit
-from crane_msgs_py.runtime.realtime import check_priority
+from crane_msgs_py.runtime.realtime import LOOP_PRIORITY, check_priority
 
 PHASES = ("wake", "floor", "suite", "inprocess", "offline")
 WARMUP_S = 2.0
@@ -174,28 +175,63 @@ def run_floor(out: Path, duration: float, inprocess: bool, rt: int = 0) -> dict:
     return res
 
 
-def run_suite(out: Path, duration: float, mover: TargetMover, rt: int = 0) -> dict:
-    run = out / "suite-run"
+def run_suite(
+    out: Path, duration: float, mover: TargetMover, rt: int = 0, variant: str = "base"
+) -> dict:
+    """The three-process suite; ``variant`` (tools/bench_ab.py) adds its arguments. The
+    simulator and the controller get their ``realtime_priority`` from ``rt``."""
+    run = out / f"suite-{variant}-run"
+    extra = VARIANTS[variant]
     testbed = ["--params-file", str(PARAMS / TESTBED_FILE)]
     table1 = ["--params-file", str(PARAMS / GAINS_FILE)]
+    prio = ["-p", f"realtime_priority:={rt}"]
     logger = Proc(
         "logger",
         [executable(INSTALL, "crane_control", "logger"), "--ros-args", "-p", f"output_dir:={run}"],
-        out / "suite-logger.log",
+        out / f"suite-{variant}-logger.log",
     )
-    controller = Proc(
-        "controller",
-        realtime(
-            [executable(INSTALL, "crane_control", "apdsmc"), "--ros-args", *testbed, *table1], rt
-        ),
-        out / "suite-controller.log",
-    )
-    sim = Proc(
-        "sim",
-        realtime([executable(INSTALL, "crane_sim", "sim"), "--ros-args", *testbed], rt),
-        out / "suite-sim.log",
-    )
-    procs = [logger, controller, sim]
+    if "compose" in extra:
+        sim = Proc(
+            "composed",
+            [
+                sys.executable,
+                "-m",
+                "crane_control.compose",
+                "sim",
+                "--ros-args",
+                *testbed,
+                *table1,
+                *prio,
+                *extra["compose"],
+            ],
+            out / f"suite-{variant}-composed.log",
+        )
+        procs = [logger, sim]
+    else:
+        controller = Proc(
+            "controller",
+            [
+                executable(INSTALL, "crane_control", "apdsmc"),
+                "--ros-args",
+                *testbed,
+                *table1,
+                *prio,
+                *extra.get("controller", []),
+            ],
+            out / f"suite-{variant}-controller.log",
+        )
+        sim = Proc(
+            "sim",
+            [
+                executable(INSTALL, "crane_sim", "sim"),
+                "--ros-args",
+                *testbed,
+                *prio,
+                *extra.get("sim", []),
+            ],
+            out / f"suite-{variant}-sim.log",
+        )
+        procs = [logger, controller, sim]
     try:
         wait_for(
             lambda: csv_rows(run / "log.csv") > 0, START_TIMEOUT_S, procs, "the first logged row"
@@ -203,7 +239,7 @@ def run_suite(out: Path, duration: float, mover: TargetMover, rt: int = 0) -> di
         win = measure_window(duration, procs, mover)
     finally:
         # the plant first (its LOOP_TIMING covers the loop), the logger last
-        rcs = stop_all([sim, controller, logger])
+        rcs = stop_all([p for p in reversed(procs)])
     return suite_result(sim.log, run, win, rcs, mover.moves)
 
 
@@ -211,21 +247,20 @@ def run_suite_inprocess(out: Path, duration: float, mover: TargetMover, rt: int 
     run = out / "inprocess-run"
     bringup = Proc(
         "bringup",
-        realtime(
-            [
-                sys.executable,
-                "-m",
-                "crane_control.bringup",
-                "--ros-args",
-                "--params-file",
-                str(PARAMS / TESTBED_FILE),
-                "--params-file",
-                str(PARAMS / GAINS_FILE),
-                "-p",
-                f"crane_logger:output_dir:={run}",
-            ],
-            rt,
-        ),
+        [
+            sys.executable,
+            "-m",
+            "crane_control.bringup",
+            "--ros-args",
+            "--params-file",
+            str(PARAMS / TESTBED_FILE),
+            "--params-file",
+            str(PARAMS / GAINS_FILE),
+            "-p",
+            f"crane_logger:output_dir:={run}",
+            "-p",
+            f"realtime_priority:={rt}",
+        ],
         out / "inprocess-bringup.log",
     )
     try:
@@ -309,11 +344,19 @@ def main(argv: list[str]) -> int:
     p.add_argument(
         "--realtime-priority",
         type=int,
-        default=0,
+        default=LOOP_PRIORITY,
         metavar="N",
-        help="run the loop's processes (ping and echo, sim and controller, the in-process "
-        "ones; not the logger) under SCHED_FIFO N with chrt (0: normal scheduling, default)",
+        help="SCHED_FIFO priority of the loop's processes: the floor's ping and echo under "
+        "chrt, the simulator's and the controller's realtime_priority (the in-process ones: "
+        f"the whole process); 0: normal scheduling (default {LOOP_PRIORITY}, the nodes' own)",
     )
+    p.add_argument(
+        "--ab",
+        metavar="VARIANTS",
+        help="after the phases, run the suite once per variant, alternating, --repeat "
+        f"times ({', '.join(VARIANTS)}; tools/bench_ab.py) and print median [min, max]",
+    )
+    p.add_argument("--repeat", type=int, default=2, help="runs per --ab variant (2)")
     a = p.parse_args(argv)
     phases = [s.strip() for s in a.phases.split(",") if s.strip()]
     bad = [s for s in phases if s not in PHASES]
@@ -322,6 +365,11 @@ def main(argv: list[str]) -> int:
     reason = check_priority(a.realtime_priority)
     if reason:
         p.error(reason)
+    variants = [s.strip() for s in (a.ab or "").split(",") if s.strip()]
+    if a.ab is not None and check_variants(variants):
+        p.error(check_variants(variants))
+    if a.repeat < 1:
+        p.error("--repeat must be >= 1")
     rt = a.realtime_priority
     if os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") != "LOCALHOST":
         sys.exit("bench: run it through scripts/bench (localhost-only discovery)")
@@ -349,7 +397,7 @@ def main(argv: list[str]) -> int:
     if "wake" in phases:  # before any ROS process of ours runs
         print("  wake-up price ...", flush=True)
         data["wake"] = run_wake(out)
-    mover = TargetMover() if {"suite", "inprocess"} & set(phases) else None
+    mover = TargetMover() if {"suite", "inprocess"} & set(phases) or variants else None
     try:
         if "floor" in phases:
             print("  floor (2 processes) ...", flush=True)
@@ -362,6 +410,15 @@ def main(argv: list[str]) -> int:
             data["inprocess_floor"] = run_floor(out, a.duration, inprocess=True, rt=rt)
             print("  in-process suite (one executor) ...", flush=True)
             data["inprocess"] = run_suite_inprocess(out, a.duration, mover, rt)
+        if variants:
+            data["ab"] = {v: [] for v in variants}
+            for k in range(a.repeat):
+                (out / f"ab{k}").mkdir(exist_ok=True)
+                for v in variants:
+                    print(f"  A/B suite '{v}' ({k + 1}/{a.repeat}) ...", flush=True)
+                    run = run_suite(out / f"ab{k}", a.duration, mover, rt, v)
+                    run["loadavg"] = os.getloadavg()
+                    data["ab"][v].append(run)
     finally:
         if mover is not None:
             mover.close()
@@ -372,6 +429,9 @@ def main(argv: list[str]) -> int:
     print(table(data))
     print()
     print(goal_lines(data["goals"]))
+    if variants:
+        print()
+        print(ab_table(data["ab"]))
     if a.json:
         a.json.write_text(json.dumps(data, indent=2, default=str) + "\n")
         print(f"\nwrote {a.json}")

@@ -17,10 +17,10 @@ bench_wake = load_script("bench_wake")
 def _run(floor_p50=400.0, floor_p99=1000.0, floor_missed=10.0, **suite) -> dict:
     s = {
         "rtt_p50_us": 450.0,
-        "rtt_p99_us": 1400.0,
+        "rtt_p99_us": 1300.0,
         "missed_pct": 14.0,
         "logger_lost": 0,
-        "cpu_pct": {"sim": 24.0, "controller": 21.0, "logger": 15.0},
+        "cpu_pct": {"sim": 19.0, "controller": 21.0, "logger": 9.0},
     }
     s.update(suite)
     return {
@@ -36,31 +36,43 @@ def _verdicts(data: dict) -> dict[str, str]:
 
 def test_the_round_trip_and_missed_goals_are_ratios_of_the_floor_of_the_same_run():
     v = _verdicts(_run())
-    assert v["suite.rtt_p50_us"] == "PASS"  # 450 <= 1.3 x 400
-    assert v["suite.rtt_p99_us"] == "PASS"  # 1400 <= 1.5 x 1000
-    assert v["suite.missed_pct"] == "PASS"  # 14 <= 1.5 x 10
-    v = _verdicts(_run(floor_p50=300.0, floor_p99=900.0, floor_missed=9.0))
-    assert v["suite.rtt_p50_us"] == "MISS"  # 450 > 390
-    assert v["suite.rtt_p99_us"] == "MISS"  # 1400 > 1350
-    assert v["suite.missed_pct"] == "MISS"  # 14 > 13.5
+    assert v["suite.rtt_p50_us"] == "PASS"  # 450 <= 1.2 x 400
+    assert v["suite.rtt_p99_us"] == "PASS"  # 1300 <= 1.3 x 1000
+    assert v["suite.missed_pct"] == "PASS"  # 14 <= 2 x 10
+    v = _verdicts(_run(floor_p50=370.0, floor_p99=990.0, floor_missed=6.9))
+    assert v["suite.rtt_p50_us"] == "MISS"  # 450 > 444
+    assert v["suite.rtt_p99_us"] == "MISS"  # 1300 > 1287
+    assert v["suite.missed_pct"] == "MISS"  # 14 > 13.8
 
 
-def test_a_quiet_floor_still_allows_half_a_percent_of_missed_updates():
+def test_a_quiet_floor_still_allows_0_3_percent_of_missed_updates():
     goal = next(
         g
-        for g in evaluate_goals(_run(floor_missed=0.1, missed_pct=0.4))
+        for g in evaluate_goals(_run(floor_missed=0.1, missed_pct=0.29))
         if g["key"] == "suite.missed_pct"
     )
-    assert goal["limit"] == pytest.approx(0.5)
+    assert goal["limit"] == pytest.approx(0.3)
     assert goal["verdict"] == "PASS"
 
 
 def test_the_cpu_goals_are_absolute_and_a_lost_record_fails():
     v = _verdicts(_run(logger_lost=1))
-    assert v["suite.cpu_pct.sim"] == "PASS"  # 24 <= 25
+    assert v["suite.cpu_pct.sim"] == "PASS"  # 19 <= 20
     assert v["suite.cpu_pct.controller"] == "MISS"  # 21 > 20
     assert v["suite.cpu_pct.logger"] == "PASS"
     assert v["suite.logger_lost"] == "MISS"
+    assert _verdicts(_run(logger_lost=0, cpu_pct={"logger": 11.0}))["suite.cpu_pct.logger"] == (
+        "MISS"
+    )
+
+
+def test_the_in_process_suite_is_judged_against_the_in_process_floor():
+    data = _run()
+    data["inprocess_floor"] = {"missed_pct": 1.0}
+    data["inprocess"] = {"missed_pct": 1.5}
+    assert _verdicts(data)["inprocess.missed_pct"] == "PASS"  # 1.5 <= 1.5 x 1.0
+    data["inprocess"] = {"missed_pct": 1.6}
+    assert _verdicts(data)["inprocess.missed_pct"] == "MISS"
 
 
 def test_a_phase_that_did_not_run_is_not_judged():

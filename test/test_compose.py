@@ -14,6 +14,7 @@ import pytest
 
 from crane_control.scenarios import GAINS_FILE, TESTBED_FILE
 from crane_control.tools.checkout import PARAMS
+
 from helpers import NodeProcess
 
 pytestmark = [pytest.mark.system, pytest.mark.timeout(120)]

@@ -54,8 +54,14 @@ def test_one_record_batch_is_byte_for_byte_the_one_record_form():
 def test_the_decoder_follows_batch_sizes_and_label_sets_changing():
     d = RecordDecoder()
     a, b = RecordEncoder(APDSMC), RecordEncoder(ODD)
-    for labels, enc, n, k in [(APDSMC, a, 10, 1), (APDSMC, a, 10, 2), (APDSMC, a, 3, 3),
-                              (ODD, b, 10, 4), (APDSMC, a, 1, 5), (APDSMC, a, 10, 6)]:
+    for labels, enc, n, k in [
+        (APDSMC, a, 10, 1),
+        (APDSMC, a, 10, 2),
+        (APDSMC, a, 3, 3),
+        (ODD, b, 10, 4),
+        (APDSMC, a, 1, 5),
+        (APDSMC, a, 10, 6),
+    ]:
         rs = recs(labels, n, k)
         assert d.records(enc.encode_many(flat(rs), n)) == (labels, tuple(rs))
 

@@ -1,0 +1,83 @@
+"""The suite's A/B variants of ``scripts/bench --ab`` and the table of their runs (pure).
+
+Each variant changes one lever of the three-process suite (issue 17); ``--ab`` runs the
+variants one after the other, ``--repeat`` times, alternating, so every variant sees the
+same stretch of the shared machine's load, and prints each figure as median [min, max].
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+
+VARIANTS: dict[str, dict[str, list[str]]] = {
+    "base": {},
+    "batch10": {"controller": ["-p", "record_batch:=10"]},
+    "rt0": {"controller": ["-p", "realtime_priority:=0"], "sim": ["-p", "realtime_priority:=0"]},
+    "composed": {"compose": ["-p", "crane_controller:record_batch:=10"]},
+}
+"""Extra ``--ros-args`` per process of each variant. ``base``: the defaults (one record per
+message, the loop's processes at their default ``realtime_priority``); ``batch10``: ten
+records per controller_state message; ``rt0``: the simulator and the controller under
+normal scheduling; ``composed``: simulator + controller in one process
+(``python -m crane_control.compose sim``, ten records per message) and the logger."""
+
+FIGURES = (
+    ("missed_pct", "missed [%]", 2),
+    ("rtt_p50_us", "RTT p50 [µs]", 0),
+    ("rtt_p99_us", "RTT p99 [µs]", 0),
+    ("cpu_pct.sim", "CPU sim [%]", 1),
+    ("cpu_pct.controller", "CPU controller [%]", 1),
+    ("cpu_pct.composed", "CPU sim + controller, one process [%]", 1),
+    ("cpu_pct.logger", "CPU logger [%]", 1),
+    ("wakeups_per_s.controller", "wake-ups/s controller", 0),
+    ("wakeups_per_s.logger", "wake-ups/s logger", 0),
+    ("logger_lost", "logger lost records", 0),
+)
+
+
+def check_variants(names: list[str]) -> str:
+    """Reason the variant list is unusable, or ""."""
+    bad = [n for n in names if n not in VARIANTS]
+    if bad:
+        return f"unknown variant(s) {bad}: one of {', '.join(VARIANTS)}"
+    if not names:
+        return "--ab needs at least one variant"
+    return ""
+
+
+def _get(run: dict, dotted: str) -> float:
+    v: object = run
+    for part in dotted.split("."):
+        if not isinstance(v, dict) or part not in v:
+            return math.nan
+        v = v[part]
+    try:
+        return float(v)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def _cell(values: list[float], nd: int) -> str:
+    vals = [v for v in values if not math.isnan(v)]
+    if not vals:
+        return ""
+    med = statistics.median(vals)
+    if len(vals) == 1:
+        return f"{med:.{nd}f}"
+    return f"{med:.{nd}f} [{min(vals):.{nd}f}, {max(vals):.{nd}f}]"
+
+
+def ab_table(runs: dict[str, list[dict]]) -> str:
+    """Markdown: a row per figure, a column per variant: median [min, max] of its runs."""
+    names = list(runs)
+    n = max((len(r) for r in runs.values()), default=0)
+    lines = [
+        f"| A/B, {n} alternated run(s) each | " + " | ".join(names) + " |",
+        "|---|" + "---:|" * len(names),
+    ]
+    for key, title, nd in FIGURES:
+        cells = [_cell([_get(r, key) for r in runs[v]], nd) for v in names]
+        if any(cells):
+            lines.append(f"| {title} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
