@@ -126,7 +126,9 @@ class Harness:
     """The node under test and a test node on one executor in one private context."""
 
     def __init__(self, ctx, overrides=None, laws=None, default_law="apdsmc"):
-        params = [Parameter(k, value=v) for k, v in (overrides or {}).items()]
+        # one record per message unless a test asks otherwise: exchange() waits for it
+        overrides = {"record_batch": 1, **(overrides or {})}
+        params = [Parameter(k, value=v) for k, v in overrides.items()]
         self.node = ControllerNode(
             default_law=default_law, laws=laws, context=ctx, parameter_overrides=params
         )

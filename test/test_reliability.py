@@ -107,8 +107,9 @@ class Watcher:
         self.states.append((st.sec + st.nanosec * 1e-9, m.effort[0], m.position[0]))
 
     def _on_record(self, raw: bytes) -> None:
-        labels, values = self._decoder.decode(raw)
-        self.records.append((values[labels.index("stamp_s")], values[labels.index("seq")]))
+        labels, records = self._decoder.records(raw)  # the controller sends batches
+        i, j = labels.index("stamp_s"), labels.index("seq")
+        self.records.extend((values[i], values[j]) for values in records)
 
     def _on_diag(self, msg) -> None:
         now = time.monotonic()

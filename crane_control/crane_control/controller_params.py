@@ -43,8 +43,9 @@ DEFAULT_TARGET = 0.6
 DEFAULT_STALE_TIMEOUT = 0.01
 """No sample for this long [s] is reported as stale input (10 periods at 1 kHz)."""
 STALE_TIMEOUT_MAX = 10.0
-DEFAULT_RECORD_BATCH = 1
-"""controller_state records per message by default (docs/performance.md)."""
+DEFAULT_RECORD_BATCH = 10
+"""controller_state records per message by default: a message every 10 ms at 1 kHz (the
+A/B in docs/performance.md: under load, one message per step starved the logger)."""
 TRAVEL_LIMIT = 100.0
 """|travel_min|, |travel_max|, |target_position| <= this [m] (the driver's own bound)."""
 _DRIVER = DriverConfig()
