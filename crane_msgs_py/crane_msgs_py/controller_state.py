@@ -126,9 +126,7 @@ class RecordEncoder:
         """The message of ``n`` >= 1 records whose values are given one record after the
         other in ``flat`` (``n * len(labels)`` floats)."""
         if n < 1 or len(flat) != n * len(self.labels):
-            raise ValueError(
-                f"{n} records of {len(self.labels)} labels but {len(flat)} values"
-            )
+            raise ValueError(f"{n} records of {len(self.labels)} labels but {len(flat)} values")
         prefix, st = self._layout(n)
         try:
             return prefix + st.pack(*flat)
