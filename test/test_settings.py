@@ -83,6 +83,7 @@ def test_the_schema_is_the_crane_params_fields_with_the_models_ranges_then_the_s
         "lockstep_steps",
         "start_min_subscribers",
         "lockstep_min_subscribers",
+        "realtime_priority",
     ]
 
 
