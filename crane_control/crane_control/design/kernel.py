@@ -55,7 +55,7 @@ def metrics_kernel(law_type: type) -> Callable:
         max_th = max_f = max_raw = effort = res = 0.0
         finite = True
         for k in range(n + 1):
-            raw, z, r = step(state, d, target, c, z)
+            raw, z, _ = step(state, d, target, c, z)
             force = command(raw, max_force)
             e = state[0] - target
             if not (abs(e) <= band):
@@ -106,7 +106,17 @@ def metrics_kernel(law_type: type) -> Callable:
         for i in prange(pcs.shape[0]):
             pc = (pcs[i, 0], pcs[i, 1], pcs[i, 2], pcs[i, 3], pcs[i, 4], pcs[i, 5], pcs[i, 6])
             one_j(
-                c, target, state, n, dt, dt_law, max_force, pc, f_d[fd_idx[i]], band, v_stop,
+                c,
+                target,
+                state,
+                n,
+                dt,
+                dt_law,
+                max_force,
+                pc,
+                f_d[fd_idx[i]],
+                band,
+                v_stop,
                 out[i],
             )
 

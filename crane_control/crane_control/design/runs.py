@@ -103,9 +103,20 @@ def evaluate(rs: RunSet) -> np.ndarray:
     band = max(SETTLING_FRACTION * abs(loop.target - start[0]), MIN_BAND)
     batch = metrics_kernel(type(law))
     batch(
-        law.run_constants, loop.target, start, n, s.dt, dt_law, loop.max_force,
-        np.array(pcs), forces, idx, band, V_STOP, out,
-    )  # fmt: skip
+        law.run_constants,
+        loop.target,
+        start,
+        n,
+        s.dt,
+        dt_law,
+        loop.max_force,
+        np.array(pcs),
+        forces,
+        idx,
+        band,
+        V_STOP,
+        out,
+    )
     return out
 
 
