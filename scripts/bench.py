@@ -29,7 +29,9 @@ Phases, in this order (each ROS phase measures ``--duration`` seconds after a wa
     compiled path (median of 7 after a warm-up run that compiles; the plain Python path's
     factor is reported beside it) and the wall time of a 1000-run ``simulate_batch`` of
     APD-SMC over a 40 x 25 grid of payload mass and cable length (after a one-run batch
-    that compiles; the compile times are reported too).
+    that compiles; the compile times are reported too); the same batch for every law of
+    the registry (``batch1000_by_law_s``, goal <= 3 s each) and with every metric per run,
+    as the design tools run it (``metrics_batch1000_by_law_s``).
 
 The JSON file (``--json``) is nested: ``{"floor": {"rtt_p50_us": ...}, "suite":
 {"cpu_pct": {"sim": ...}}, ...}``, so the dotted key ``suite.cpu_pct.sim`` is
@@ -253,6 +255,18 @@ def run_wake(out: Path) -> dict:
     return json_line(wake.log, "WAKE")
 
 
+def design_batch_s(law: str, plants: list, duration: float) -> float:
+    """Wall time of the design tools' 1000-run batch (every metric per run), compiled."""
+    from crane_control.design.runs import RunSet, Settings, evaluate
+    from crane_sim.model import CraneParams
+
+    nominal = CraneParams()  # the law's model: the nominal testbed
+    evaluate(RunSet(law, {}, nominal, plants[:1], Settings(duration=0.01)))  # compiles
+    t = time.perf_counter()
+    evaluate(RunSet(law, {}, nominal, plants, Settings(duration=duration)))
+    return time.perf_counter() - t
+
+
 def run_offline(repeats: int = 7) -> dict:
     import numpy as np
 
@@ -285,7 +299,20 @@ def run_offline(repeats: int = 7) -> dict:
     t, c = time.perf_counter(), time.process_time()
     simulate_batch(LAWS["apdsmc"](), plants, duration=duration)
     wall, cpu = time.perf_counter() - t, time.process_time() - c
+    by_law, by_law_cpu, by_law_compile, metrics_by_law = {}, {}, {}, {}
+    for name, cls in LAWS.items():  # every law of the registry, Table I / default gains
+        t = time.perf_counter()
+        simulate_batch(cls(), plants[:1], duration=0.01)  # compiles this law's batch
+        by_law_compile[name] = time.perf_counter() - t
+        t, c = time.perf_counter(), time.process_time()
+        simulate_batch(cls(), plants, duration=duration)
+        by_law[name], by_law_cpu[name] = time.perf_counter() - t, time.process_time() - c
+        metrics_by_law[name] = design_batch_s(name, plants, duration)
     return {
+        "batch1000_by_law_s": by_law,
+        "batch1000_by_law_cpu_s": by_law_cpu,
+        "batch_compile_by_law_s": by_law_compile,
+        "metrics_batch1000_by_law_s": metrics_by_law,
         "realtime_factor": duration / med,
         "realtime_factor_best": duration / min(walls),
         "run20s_ms_median": 1e3 * med,

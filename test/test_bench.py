@@ -69,6 +69,16 @@ def test_a_phase_that_did_not_run_is_not_judged():
     v = _verdicts(data)
     assert v["offline.realtime_factor"] == "N/A"
     assert v["offline.batch1000_s"] == "N/A"
+    assert v["offline.batch1000_by_law_s.lqr"] == "N/A"
+
+
+def test_every_law_of_the_registry_has_a_batch_goal():
+    data = _run()
+    data["offline"]["batch1000_by_law_s"] = {"apdsmc": 2.5, "lqr": 3.5}
+    v = _verdicts(data)
+    assert v["offline.batch1000_by_law_s.apdsmc"] == "PASS"
+    assert v["offline.batch1000_by_law_s.lqr"] == "MISS"  # > 3 s
+    assert v["offline.batch1000_by_law_s.pd"] == "N/A"  # not measured
 
 
 def test_the_cpu_of_waking_is_wakeups_times_the_measured_price():

@@ -42,7 +42,7 @@ def test_kernel_metrics_equal_plain_simulate(name):
         CraneParams(payload_mass=0.5, cable_length=1.2, friction_coulomb=5.7),
     ]
     forces = np.array([force_row(c.payload_force, settings) for c in cases])
-    idx = list(range(len(cases))) + [0, 0]  # the nominal case has no payload force
+    idx = [*range(len(cases)), 0, 0]  # the nominal case has no payload force
     assert not forces[0].any()
     gains = TABLE1[name] or {}
     got = evaluate(RunSet(name, gains, cases[0].nominal, plants, settings, forces, idx))

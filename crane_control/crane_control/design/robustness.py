@@ -178,8 +178,7 @@ def plot_heatmaps(rows, laws, axes, out: Path, title: str = "") -> list[Path]:
 
     def draw(ax, law, m):
         label, cmap = _LABELS[m]
-        cm = plt.get_cmap(cmap).copy()
-        cm.set_bad("0.75")
+        cm = plt.get_cmap(cmap).with_extremes(bad="0.75")
         g = grids[(law, m)]
         im = ax.imshow(
             g, origin="lower", aspect="auto", extent=ext, cmap=cm, interpolation="nearest"

@@ -12,6 +12,7 @@ import json
 import math
 from pathlib import Path
 
+from crane_control.laws import LAWS
 from crane_control.tools.procs import json_line
 
 
@@ -104,6 +105,8 @@ def evaluate_goals(data: dict) -> list[dict]:
     goal("suite.cpu_pct.logger", "<=", 25.0, "% of one core")
     goal("offline.realtime_factor", ">=", 300.0, "20 s run in <= 67 ms")
     goal("offline.batch1000_s", "<=", 5.0, "s wall")
+    for law in LAWS:
+        goal(f"offline.batch1000_by_law_s.{law}", "<=", 3.0, "s wall, 1000 x 20 s")
     return g
 
 
@@ -166,6 +169,13 @@ def table(data: dict) -> str:
             f"{off['compile_s']:.2f} s); 1000-run batch {off['batch1000_s']:.2f} s wall "
             f"({off['batch1000_cpu_s']:.2f} s CPU; compiling {off['batch_compile_s']:.2f} s)"
         )
+        for law, wall in off.get("batch1000_by_law_s", {}).items():
+            lines.append(
+                f"  {law}: 1000-run batch {wall:.2f} s wall "
+                f"({off['batch1000_by_law_cpu_s'][law]:.2f} s CPU; compiling "
+                f"{off['batch_compile_by_law_s'][law]:.2f} s), with every metric "
+                f"{off['metrics_batch1000_by_law_s'][law]:.2f} s"
+            )
     return "\n".join(lines)
 
 
