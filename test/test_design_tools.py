@@ -121,7 +121,7 @@ def test_robustness_writes_csv_summary_and_heatmaps(tmp_path):
     out = tmp_path / "rb"
     argv = [
         "--law",
-        "apdsmc,pd",
+        "pd,lqr",
         "--grid",
         "payload_mass=0.5:3:2",
         "cable_length=0.4:1.2:2",
@@ -195,7 +195,7 @@ def test_tune_bad_input_one_line_exit_2_nothing_written(tmp_path, capsys, argv, 
 def test_tune_improves_writes_a_checked_params_file_and_is_reproducible(tmp_path):
     args = [
         "--law",
-        "lqr",
+        "pd",
         "--budget",
         "17",
         "--plants",
@@ -211,14 +211,13 @@ def test_tune_improves_writes_a_checked_params_file_and_is_reproducible(tmp_path
     rep = json.loads((tmp_path / "a" / "report.json").read_text())
     assert rep["evaluations"] == 17  # the start + two generations of 8
     assert rep["cost_tuned"] < rep["cost_initial"]
-    assert rep["gains_initial"]["k1"] == 35.0 and rep["gains_tuned"] != rep["gains_initial"]
+    assert rep["gains_initial"]["k_p"] == 40.0 and rep["gains_tuned"] != rep["gains_initial"]
     assert set(rep["metrics_tuned"]) == {"nominal", "heavy_payload", "plant-0", "plant-1"}
     assert check_files([tmp_path / "a" / "gains.yaml"]) == []
     from crane_control.design.gainfile import read_gains
 
-    assert read_gains(tmp_path / "a" / "gains.yaml", ["lqr"])["lqr"]["k1"] == pytest.approx(
-        rep["gains_tuned"]["k1"], rel=0, abs=0
-    )
+    back = read_gains(tmp_path / "a" / "gains.yaml", ["pd"])["pd"]
+    assert back == {k: v for k, v in rep["gains_tuned"].items()}  # bit for bit
     assert (tmp_path / "a" / "convergence.png").stat().st_size > 1000
     assert tune.main([*args, "--out", str(tmp_path / "b")]) == 0
     again = json.loads((tmp_path / "b" / "report.json").read_text())

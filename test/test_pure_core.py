@@ -66,6 +66,18 @@ PURE_MODULES = [
     "crane_control.tools.failsafe",
     "crane_control.tools.failsafe_rig",
     "crane_control.paramdoc",
+    "crane_control.design.kernel",
+    "crane_control.design.runs",
+    "crane_control.design.grid",
+    "crane_control.design.space",
+    "crane_control.design.cost",
+    "crane_control.design.tuning",
+    "crane_control.design.robustness",
+    "crane_control.design.gainfile",
+    "crane_control.design.dask_runner",
+    "crane_control.tools.design_cli",
+    "crane_control.tools.robustness",
+    "crane_control.tools.tune",
 ]
 FORBIDDEN = ("rclpy", "sensor_msgs", "std_msgs", "rcl_interfaces", "diagnostic_msgs")
 

@@ -62,6 +62,11 @@ class SearchSpace:
         u = np.array([math.asinh(_get(self.base, d)) for d in self.dims])
         return np.clip(u, lo, hi)
 
+    def start_gains(self) -> dict[str, object]:
+        """The base gains, each searched value clipped into its range (no round trip
+        through u, so Table I stays exactly Table I)."""
+        return self._with([_get(self.base, d) for d in self.dims])
+
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         return (
             np.array([math.asinh(d.lo) for d in self.dims]),
@@ -70,10 +75,14 @@ class SearchSpace:
 
     def gains(self, u) -> dict[str, object]:
         """The full gain set for the point ``u`` (each value clipped into its range)."""
+        return self._with([math.sinh(float(ui)) for ui in u])
+
+    def _with(self, values) -> dict[str, object]:
+        """The base gains with the searched ones set to ``values`` (clipped)."""
         out = dict(self.base)
         vec = {k: list(v) for k, v in out.items() if isinstance(v, tuple)}
-        for d, ui in zip(self.dims, u, strict=True):
-            g = min(max(math.sinh(float(ui)), d.lo), d.hi)
+        for d, v in zip(self.dims, values, strict=True):
+            g = min(max(v, d.lo), d.hi)
             if d.index is None:
                 out[d.gain] = g
             else:

@@ -116,7 +116,7 @@ def tune(
     law = space.law
     lo, hi = space.bounds()
     u0 = space.start()
-    g0 = space.gains(u0)
+    g0 = space.start_gains()
     if not valid(law, g0):
         raise ValueError(f"the starting gains of {law} are refused: {LAWS[law].validate(g0)}")
     (m0,) = list(mapper(evaluate, [problem.runset(g0)]))
