@@ -172,7 +172,7 @@ def plot_heatmaps(rows, laws, axes, out: Path, title: str = "") -> list[Path]:
     import matplotlib.pyplot as plt
 
     a0, a1 = axes[0], axes[1]
-    ext = [a0.values[0], a0.values[-1], a1.values[0], a1.values[-1]]
+    ext = [*_edges(a0.values), *_edges(a1.values)]  # cells centred on the grid values
     paths = []
     grids = {(law, m): heatmap_grid(rows, law, axes, m) for law in laws for m in HEATMAP_METRICS}
 
@@ -210,8 +210,14 @@ def plot_heatmaps(rows, laws, axes, out: Path, title: str = "") -> list[Path]:
             fig.colorbar(im, ax=axs[i][j])
     if title:
         fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.98))
     p = out / "heatmaps.png"
     fig.savefig(p, dpi=90)
     plt.close(fig)
     return [*paths, p]
+
+
+def _edges(values) -> tuple[float, float]:
+    """The outer edges of cells centred on evenly spaced ``values``."""
+    h = (values[-1] - values[0]) / (2 * (len(values) - 1)) if len(values) > 1 else 0.5
+    return values[0] - h, values[-1] + h
