@@ -18,7 +18,7 @@ from crane_control.metrics import METRIC_KEYS
 from crane_control.tools import robustness
 from crane_msgs_py.runtime.childproc import die_with_parent
 
-from helpers import Proc
+from helpers import NodeProcess
 
 pytestmark = pytest.mark.system
 
@@ -77,7 +77,7 @@ def test_ctrl_c_leaves_a_valid_csv_of_the_rows_done(tmp_path):
         "--out",
         str(out),
     ]
-    p = Proc(argv, tmp_path / "rb.log")
+    p = NodeProcess(argv, tmp_path / "rb.log")
     csv = out / "robustness.csv"
     deadline = time.monotonic() + 240
     while time.monotonic() < deadline and p.alive():

@@ -35,6 +35,7 @@ from crane_control.design.runs import case_runs
 from crane_control.design.space import SpaceError, parse_gain_range, search_space
 from crane_control.design.tuning import Problem, plot_convergence, tune
 from crane_control.laws import LAWS
+from crane_control.metrics import jsonable as jsonable_metrics
 from crane_control.metrics import metrics_of_trajectory
 from crane_control.scenarios import CASES
 from crane_control.tools.checkout import PARAMS, ROOT
@@ -175,8 +176,8 @@ def ros_check(law: str, gains_file: Path, problem: Problem, out: Path) -> dict:
         "equal": ok,
         "verdict": line,
         "differences": diff,
-        "metrics_ros": ros_row,
-        "metrics_pure": pure_row,
+        "metrics_ros": jsonable_metrics(ros_row),
+        "metrics_pure": jsonable_metrics(pure_row),
     }
 
 
