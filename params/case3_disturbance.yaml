@@ -1,9 +1,12 @@
-# Case 3 (Section IV): a push on the payload "of about 1 degree" between 8 s and 9 s:
-# the horizontal force that holds the nominal payload at 1 deg, m_p g tan(1 deg) =
-# 1.025 * 9.81 * tan(1 deg) = 0.175515 N (crane_sim.model.case3_disturbance).
-# Load after testbed.yaml.
+# Case 3 (Section IV): "external disturbances with an amplitude of about 1 degree ... added
+# to the payload swing between about 8 s and 9 s", read as a knock on the payload: a
+# half-sine force of 0.1 s at 8 s whose peak sets the payload of a held trolley swinging
+# at 1 deg (crane_sim.model.knock_force: 0.764596 N on the nominal testbed). The steady
+# push that holds the payload at 1 deg for a second is the case `wind`
+# (case5_wind.yaml). Load after testbed.yaml.
 crane_sim:
   ros__parameters:
-    disturbance_force: 0.175515  # [N]
-    disturbance_start: 8.0       # [s]
-    disturbance_end: 9.0         # [s]
+    disturbance_force: 0.764596   # [N] peak of the half sine
+    disturbance_start: 8.0        # [s]
+    disturbance_end: 8.1          # [s]
+    disturbance_shape: half_sine

@@ -95,7 +95,7 @@ def test_the_cases_exercise_what_the_compiled_path_must_reproduce():
     comp, *_ = run_both("apdsmc", APDSMC_GAINS["sign"], duration=20.0)
     assert set(np.unique(np.sign(comp.record["s_mps"]))) >= {-1.0, 1.0}
     _, disturbance, *_ = load_case("disturbance", PARAMS)
-    assert disturbance is not None and disturbance(8.5) != 0.0
+    assert disturbance is not None and disturbance(8.05) != 0.0
 
 
 @pytest.mark.parametrize("max_force", [6.0, 2.0])  # below every law's peak (7.7-30 N)

@@ -11,6 +11,7 @@ from crane_sim.model import (
     PARAM_UNITS,
     REST,
     CraneParams,
+    PayloadPulse,
     PlantState,
     accelerations,
     case3_disturbance,
@@ -20,6 +21,7 @@ from crane_sim.model import (
     rk4_step,
     small_angle_period,
     validate_params,
+    wind_disturbance,
 )
 
 DT = 1e-3
@@ -118,11 +120,36 @@ def test_below_f0rx_the_tanh_friction_lets_the_trolley_creep_at_eps_atanh_f_over
     assert (s1.x - s0.x) / 10.0 == pytest.approx(0.01 * math.atanh(3.0 / 4.4), rel=2e-3)
 
 
-def test_case3_disturbance_deflects_the_payload_about_one_degree():
-    d = case3_disturbance()
+def test_wind_holds_the_payload_at_one_degree():
+    d = wind_disturbance()
     assert d(7.999) == 0.0 and d(9.0) == 0.0 and d(8.5) > 0.0
     p = CraneParams()
     assert math.degrees(math.atan(d.force / (p.payload_mass * p.gravity))) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("cable_length", [0.6, 0.75, 1.5])
+def test_the_case3_knock_sets_a_held_payload_swinging_at_one_degree(cable_length):
+    # The trolley held still (a very heavy trolley), no friction: after the knock the
+    # payload swings freely; its amplitude is what knock_force was designed for.
+    p = CraneParams(trolley_mass=1000.0, cable_length=cable_length, friction_coulomb=0.0)
+    p = p.with_(friction_k_rx=0.0)
+    d = case3_disturbance(p)
+    assert d(7.999) == 0.0 and d(8.1) == 0.0 and d(8.05) == pytest.approx(d.force)
+    s, dt, peak = REST, 1e-4, 0.0  # at rest until the knock at 8 s
+    for k in range(round(3.0 / dt)):
+        t = 8.0 + k * dt
+        s = rk4_step(s, 0.0, dt, p, d(t))
+        if t > 8.1:
+            peak = max(peak, abs(s.theta))
+    assert math.degrees(peak) == pytest.approx(1.0, rel=2e-3)
+
+
+def test_a_half_sine_pulse_is_a_half_sine_and_a_constant_one_constant():
+    half = PayloadPulse(1.0, 3.0, 2.0, "half_sine")
+    assert half(2.0) == pytest.approx(2.0) and half(1.5) == pytest.approx(
+        2.0 * math.sin(math.pi / 4)
+    )
+    assert PayloadPulse(1.0, 3.0, 2.0)(1.5) == 2.0
 
 
 def test_a_kick_changes_only_the_swing_rate():

@@ -17,7 +17,14 @@ from crane_control.laws import LAWS, PAPER_LAWS, APDSMCLaw, ControlLaw, ECCLaw
 from crane_control.metrics import metrics_of_trajectory
 from crane_control.scenarios import CASES as SCENARIOS
 from crane_control.simulate import simulate
-from crane_sim.model import REST, CraneParams, PayloadPulse, PlantState, case3_disturbance
+from crane_sim.model import (
+    REST,
+    CraneParams,
+    PayloadPulse,
+    PlantState,
+    case3_disturbance,
+    wind_disturbance,
+)
 
 NOMINAL = CraneParams()
 TARGET = 0.6  # p_d [m]
@@ -152,40 +159,64 @@ def test_every_law_still_reaches_the_target_in_cases_1_and_2(law, case):
     assert abs(run(law, case)[1]["final_error_m"]) < TOL
 
 
-# --- Case 3: the push on the payload -------------------------------------------------------
+# --- Case 3: the knock on the payload; wind: the steady push ------------------------------
 
 
-def test_apdsmc_swing_stays_small_under_the_case_3_push():
-    tr, _ = run("apdsmc", "disturbance")
+@pytest.mark.parametrize("case", ["disturbance", "wind"])
+def test_apdsmc_swing_stays_small_under_the_case_3_knock_and_the_wind(case):
+    tr, _ = run("apdsmc", case)
     after = np.abs(np.degrees(tr.theta[tr.t >= 8.0]))
     assert after.max() < 2.0
     assert after[tr.t[tr.t >= 8.0] >= 15.0].max() < 0.1
 
 
+def test_apdsmc_cuts_the_1_degree_knock_of_case_3_to_a_fraction_of_a_degree():
+    # The knock would set the payload of a held trolley swinging at 1 deg (test_model);
+    # APD-SMC moves the trolley with the swing (alpha theta_dot in s) and the swing
+    # about the vertical stays near 0.2 deg.
+    tr, _ = run("apdsmc", "disturbance")
+    knock = np.degrees(tr.theta[(tr.t >= 8.0) & (tr.t < 9.0)])
+    assert 0.1 < np.ptp(knock) / 2.0 < 0.5
+
+
 @pytest.mark.parametrize(("law", "gain"), [("apdsmc", 8.0), ("ecc", 8.0)])
-def test_case_3_push_shifts_the_final_position_of_the_int_theta_laws(law, gain):
-    # Does NOT hold: the paper says the disturbance is "rapidly suppressed and
-    # eliminated". A horizontal push f_d on the payload enters the linearised swing
-    # equation as l th'' + x'' + g th = f_d/m_p, so int(theta) gains int f_d dt/(m_p g)
-    # = tan(1 deg) * 1 s, and a law at rest at x = p_d + gain * int(theta) ends that far
+def test_wind_shifts_the_final_position_of_the_int_theta_laws(law, gain):
+    # A horizontal push f_d on the payload enters the linearised swing equation as
+    # l th'' + x'' + g th = f_d/m_p, so int(theta) gains int f_d dt/(m_p g) =
+    # tan(1 deg) * 1 s, and a law at rest at x = p_d + gain * int(theta) ends that far
     # beyond p_d: 14 cm for gamma = lambda_theta = 8.
-    d = case3_disturbance()
+    d = wind_disturbance()
     predicted = gain * d.force * (d.end - d.start) / (NOMINAL.payload_mass * NOMINAL.gravity)
-    m = run(law, "disturbance")[1]
+    m = run(law, "wind")[1]
     assert m["final_error_m"] == pytest.approx(predicted, abs=0.01)
     assert m["final_error_m"] > 0.1
 
 
+@pytest.mark.parametrize(("law", "gain"), [("apdsmc", 8.0), ("ecc", 8.0)])
+def test_the_case_3_knock_shifts_the_final_position_of_the_int_theta_laws(law, gain):
+    # Does NOT hold: the paper says the disturbance is "rapidly suppressed and
+    # eliminated". The knock's impulse J enters int(theta) as J/(m_p g) just as the
+    # wind's does: about 3.8 cm past p_d (about 4.4 cm predicted; the friction dead
+    # band takes some of it).
+    d = case3_disturbance()
+    impulse = d.force * (d.end - d.start) * 2.0 / math.pi
+    predicted = gain * impulse / (NOMINAL.payload_mass * NOMINAL.gravity)
+    m = run(law, "disturbance")[1]
+    assert m["final_error_m"] == pytest.approx(predicted, abs=0.01)
+    assert m["final_error_m"] > 0.03
+
+
+@pytest.mark.parametrize("case", ["disturbance", "wind"])
 @pytest.mark.parametrize("law", ["lqr", "smc"])
-def test_laws_without_int_theta_reject_the_case_3_push(law):
-    assert abs(run(law, "disturbance")[1]["final_error_m"]) < 1e-3
+def test_laws_without_int_theta_reject_the_knock_and_the_wind(law, case):
+    assert abs(run(law, case)[1]["final_error_m"]) < 1e-3
 
 
 def test_apdsmc_rejects_a_push_with_no_net_impulse():
     # The same 1 deg force, but pushed 0.5 s and pulled back 0.5 s: int(theta) is not
     # shifted and the trolley returns to where it stops without any disturbance.
-    push = PayloadPulse(8.0, 8.5, case3_disturbance().force)
-    pull = PayloadPulse(8.5, 9.0, -case3_disturbance().force)
+    push = PayloadPulse(8.0, 8.5, wind_disturbance().force)
+    pull = PayloadPulse(8.5, 9.0, -wind_disturbance().force)
     tr = simulate(
         APDSMCLaw(), NOMINAL, DURATION, target=TARGET, payload_force=lambda t: push(t) + pull(t)
     )

@@ -14,7 +14,13 @@ from crane_control.laws import LAWS
 from crane_control.paramfiles import check_files
 from crane_control.scenarios import CASES, GAINS_FILE, TESTBED_FILE
 from crane_msgs_py.runtime.schema import by_name
-from crane_sim.model import PARAM_UNITS, CraneParams, case3_disturbance, validate_params
+from crane_sim.model import (
+    PARAM_UNITS,
+    CraneParams,
+    case3_disturbance,
+    validate_params,
+    wind_disturbance,
+)
 from crane_sim.settings import validate_settings
 
 from helpers import ROOT
@@ -48,7 +54,12 @@ TESTBED = {
     "friction_epsilon": 0.01,
     "friction_k_rx": -0.5,
 }
-DISTURBANCE_KEYS = {"disturbance_force", "disturbance_start", "disturbance_end"}
+DISTURBANCE_KEYS = {
+    "disturbance_force",
+    "disturbance_start",
+    "disturbance_end",
+    "disturbance_shape",
+}
 
 
 def load(name: str) -> dict:
@@ -187,17 +198,28 @@ def test_cases_1_and_2_change_only_the_simulated_plant(name, expect):
     assert validate_settings(sim) == ""
 
 
-def test_case3_is_the_1_degree_push_of_the_model_from_8_to_9_s():
+def test_case3_is_the_1_degree_knock_of_the_model_at_8_s():
     doc = load("case3_disturbance.yaml")
     assert list(doc) == ["crane_sim"]
     sim = node_params("case3_disturbance.yaml", "crane_sim")
     assert set(sim) == DISTURBANCE_KEYS
     d = case3_disturbance()
     assert sim["disturbance_force"] == pytest.approx(d.force, rel=1e-5)
+    assert (sim["disturbance_start"], sim["disturbance_end"]) == (d.start, d.end) == (8.0, 8.1)
+    assert sim["disturbance_shape"] == d.shape == "half_sine"
+    assert validate_settings(sim) == ""
+
+
+def test_wind_is_the_1_degree_push_of_the_model_from_8_to_9_s():
+    sim = node_params("case5_wind.yaml", "crane_sim")
+    assert set(sim) == DISTURBANCE_KEYS
+    d = wind_disturbance()
+    assert sim["disturbance_force"] == pytest.approx(d.force, rel=1e-5)
     assert sim["disturbance_force"] == pytest.approx(
         1.025 * 9.81 * math.tan(math.radians(1.0)), rel=1e-5
     )
     assert (sim["disturbance_start"], sim["disturbance_end"]) == (d.start, d.end) == (8.0, 9.0)
+    assert sim["disturbance_shape"] == d.shape == "constant"
     assert validate_settings(sim) == ""
 
 

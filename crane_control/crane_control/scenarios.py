@@ -1,4 +1,4 @@
-"""The paper's cases in one registry, and the plant, law model and gains they run with (pure).
+"""The cases in one registry, and the plant, law model and gains they run with (pure).
 
 Every case is ``params/testbed.yaml`` with one file laid over it (none for the nominal
 testbed). ``scripts/experiment``, ``scripts/compare``, the launch file and the tests take
@@ -17,7 +17,13 @@ from pathlib import Path
 import yaml
 
 from crane_control.laws import LAWS
-from crane_sim.model import PARAM_UNITS, CraneParams, PayloadPulse, case3_disturbance
+from crane_sim.model import (
+    PARAM_UNITS,
+    CraneParams,
+    PayloadPulse,
+    case3_disturbance,
+    wind_disturbance,
+)
 
 TESTBED_FILE = "testbed.yaml"
 """The nominal testbed: plant, controller model, target (both nodes' sections)."""
@@ -59,12 +65,19 @@ CASES: dict[str, Case] = {
         Case(
             "disturbance",
             "case3_disturbance.yaml",
-            "Case 3: 1 deg push on the payload, 8-9 s",
+            "Case 3: 1 deg knock on the payload at 8 s",
             disturbance=case3_disturbance(),
+        ),
+        Case(
+            "wind",
+            "case5_wind.yaml",
+            "wind: 1 deg steady push on the payload, 8-9 s",
+            disturbance=wind_disturbance(),
         ),
     )
 }
-"""Case name -> :class:`Case`, in the paper's order."""
+"""Case name -> :class:`Case`: the paper's three after the nominal testbed, then ``wind``
+(the one-sided push Case 3 was once modelled as)."""
 
 
 def ros_parameters(path: Path, node: str) -> dict:
@@ -107,6 +120,7 @@ def load_case(
             float(sim["disturbance_start"]),
             float(sim["disturbance_end"]),
             float(sim["disturbance_force"]),
+            str(sim.get("disturbance_shape", "constant")),
         )
     ctl = flatten(ros_parameters(params_dir / TESTBED_FILE, "crane_controller"))
     nominal = CraneParams(

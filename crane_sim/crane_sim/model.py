@@ -256,26 +256,69 @@ def small_angle_period(p: CraneParams) -> float:
 # --- disturbances ------------------------------------------------------------------------
 
 
+PULSE_SHAPES = ("constant", "half_sine")
+"""Shapes of :class:`PayloadPulse`: a constant force over the window (a steady push, the
+``wind`` case), or one half sine over it (a knock: the ``disturbance`` case, Case 3)."""
+
+
 @dataclass(frozen=True, slots=True)
 class PayloadPulse:
-    """A horizontal force on the payload, ``force`` [N] from ``start`` to ``end`` [s].
+    """A horizontal force on the payload from ``start`` to ``end`` [s]: ``force`` [N]
+    throughout (``shape = "constant"``), or ``force * sin(pi (t - start)/(end - start))``
+    (``"half_sine"``, a knock).
 
     The paper's Case 3 ("external disturbances with an amplitude of about 1 degree ...
-    between about 8 s and 9 s") is :func:`case3_disturbance`: the force that holds the
-    payload of the testbed at 1 degree, applied from 8 s to 9 s.
+    between about 8 s and 9 s") is :func:`case3_disturbance`, a knock at 8 s; the steady
+    push that holds the payload at 1 degree from 8 s to 9 s is :func:`wind_disturbance`.
     """
 
     start: float = 8.0  # [s]
     end: float = 9.0  # [s]
-    force: float = 0.0  # [N]
+    force: float = 0.0  # [N] the constant force, or the peak of the half sine
+    shape: str = "constant"  # one of PULSE_SHAPES
 
     def __call__(self, t: float) -> float:
         """Force [N] at time ``t`` [s] (steps are evaluated at their start time)."""
-        return self.force if self.start <= t < self.end else 0.0
+        if not self.start <= t < self.end:
+            return 0.0
+        if self.shape == "half_sine":
+            return self.force * math.sin(math.pi * (t - self.start) / (self.end - self.start))
+        return self.force
+
+
+KNOCK_DURATION = 0.1
+"""Duration of the Case 3 knock [s]: a tap, short against the swing period (1.7 s)."""
+
+
+def knock_force(p: CraneParams, degrees: float, duration: float = KNOCK_DURATION) -> float:
+    """Peak [N] of a half-sine knock of ``duration`` [s] on the payload that sets it
+    swinging with an amplitude of ``degrees`` when the trolley is held still.
+
+    The held pendulum, linearised, is l th'' + g th = f_d / m_p. A half sine
+    f sin(a t), a = pi/T, over [0, T] leaves the free oscillation of amplitude
+    (f / (m_p l w)) |int_0^T sin(a t) e^{-i w t} dt| = (f / (m_p l w)) 2 a cos(w T/2) /
+    (a^2 - w^2), w = sqrt(g/l); this solves that for f (T < pi/w).
+    """
+    w = math.sqrt(p.gravity / p.cable_length)
+    a = math.pi / duration
+    gain = 2.0 * a * math.cos(0.5 * w * duration) / (a * a - w * w)
+    return math.radians(degrees) * p.payload_mass * p.cable_length * w / gain
 
 
 def case3_disturbance(p: CraneParams | None = None, degrees: float = 1.0) -> PayloadPulse:
-    """Case 3: a 1-second push that deflects the payload by about ``degrees``.
+    """Case 3: a knock on the payload at 8 s that sets it swinging by about ``degrees``.
+
+    Read as what it is on a testbed (someone taps the payload): a short half-sine force
+    (:data:`KNOCK_DURATION`) whose impulse starts a swing of the given amplitude about
+    the vertical, zero mean. It does transfer momentum, so laws that integrate theta
+    keep a trace of it (docs/decisions.md).
+    """
+    p = p or CraneParams()
+    return PayloadPulse(8.0, 8.0 + KNOCK_DURATION, knock_force(p, degrees), "half_sine")
+
+
+def wind_disturbance(p: CraneParams | None = None, degrees: float = 1.0) -> PayloadPulse:
+    """The ``wind`` case: a steady 1-second push that holds the payload at ``degrees``.
 
     A steady horizontal force f on the payload holds it at tan(th) = f / (m_p g).
     """

@@ -18,7 +18,7 @@ from collections.abc import Mapping
 from dataclasses import fields
 
 from crane_msgs_py.runtime.schema import Param, Schema, by_name, check_values
-from crane_sim.model import PARAMS, CraneParams, PayloadPulse, PlantState
+from crane_sim.model import PARAMS, PULSE_SHAPES, CraneParams, PayloadPulse, PlantState
 
 NODE_NAME = "crane_sim"
 
@@ -78,9 +78,15 @@ SETTINGS: Schema = (
     ),
     Param(
         "disturbance_force", 0.0, "N",
-        "horizontal force on the payload during the window (Case 3, about 1 degree: "
-        "m_p g tan 1 deg = 0.1755 N)",
+        "horizontal force on the payload during the window, its peak for half_sine (Case 3, "
+        "a 1 deg knock: 0.7646 N for 0.1 s; wind, held at 1 deg: m_p g tan 1 deg = 0.1755 N)",
         -100.0, 100.0,
+    ),
+    Param(
+        "disturbance_shape", "constant", "",
+        "constant: the force throughout the window (a push); half_sine: one half sine over "
+        "it (a knock)",
+        choices=PULSE_SHAPES,
     ),
     Param(
         "disturbance_start", 8.0, "s",
@@ -170,4 +176,5 @@ def disturbance(values: Mapping[str, object]) -> PayloadPulse:
         float(values["disturbance_start"]),
         float(values["disturbance_end"]),
         float(values["disturbance_force"]),
+        str(values.get("disturbance_shape", "constant")),
     )
