@@ -18,6 +18,7 @@ import numpy as np
 
 from crane_control.laws.base import ControlLaw
 from crane_control.loop import DEFAULT_MAX_FORCE, TRANSFER_LABEL
+from crane_control.reference import STEP, ReferenceSpec, samples
 from crane_control.simulate import LOCKSTEP_T0, lockstep_stamp_ns
 from crane_sim.model import REST, CraneParams, PlantState, plant_constants
 
@@ -44,13 +45,15 @@ def simulate_batch(
     start: PlantState = REST,
     target: float = 0.6,
     max_force: float = DEFAULT_MAX_FORCE,
+    reference: ReferenceSpec = STEP,
 ) -> BatchResult:
-    """Run ``law`` (with its gains and nominal plant) from ``start`` on each of ``plants``.
+    """Run ``law`` (with its gains and nominal plant) from ``start`` on each of ``plants``,
+    tracking ``reference`` to ``target`` (:mod:`crane_control.reference`; default the step).
 
     The law object itself is not changed. Raises ValueError for a law that is not written
     as ``start``/``step`` functions, for invalid plants or settings.
     """
-    from crane_control.compiled import kernels  # numba is loaded only when asked for
+    from crane_control.compiled import kernels, tracking_kernels  # numba: only when asked
     from crane_control.laws.common import CachedLaw
     from crane_control.loop import ControlLoop
 
@@ -58,7 +61,7 @@ def simulate_batch(
         raise ValueError(
             f"law '{law.name}' cannot be batched: it is not written as start/step functions"
         )
-    loop = ControlLoop(law, target=target, max_force=max_force)  # validates the settings
+    loop = ControlLoop(law, target=target, max_force=max_force, reference=reference)  # checks
     pcs = []
     for i, p in enumerate(plants):
         reason = p.validate() if isinstance(p, CraneParams) else "not a CraneParams"
@@ -73,13 +76,19 @@ def simulate_batch(
     dt_law = (lockstep_stamp_ns(1, dt, LOCKSTEP_T0) - lockstep_stamp_ns(0, dt, LOCKSTEP_T0)) * 1e-9
     if not dt_law <= loop.max_gap:
         raise ValueError(f"dt must be <= max_gap {loop.max_gap:g} s, got {dt!r}")
-    _, batch = kernels(type(law))
+    dt_ns = lockstep_stamp_ns(1, dt, LOCKSTEP_T0) - lockstep_stamp_ns(0, dt, LOCKSTEP_T0)
     fields = type(law).Record._fields
     final = np.empty((len(pcs), 6))
     rec = np.empty((len(pcs), len(fields)))
     state = tuple(float(v) for v in start)
     c, pcs_a = law.run_constants, np.array(pcs)
-    batch(c, loop.target, state, n, dt, dt_law, loop.max_force, pcs_a, final, rec)
+    if reference.kind == "step":
+        _, batch = kernels(type(law))
+        batch(c, loop.target, state, n, dt, dt_law, loop.max_force, pcs_a, final, rec)
+    else:
+        _, batch_track = tracking_kernels(type(law))
+        refs = np.array(samples(reference, state[0], loop.target, n, dt_ns))
+        batch_track(c, refs, state, n, dt, dt_law, loop.max_force, pcs_a, final, rec)
     record = {lab: rec[:, i].copy() for i, lab in enumerate(fields)}
     record[TRANSFER_LABEL] = np.zeros(len(pcs))  # no law switch: no transfer bias
     return BatchResult(*(final[:, i].copy() for i in range(6)), record=record)

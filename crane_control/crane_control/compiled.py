@@ -66,8 +66,32 @@ def kernels(law_type: type) -> tuple[Callable, Callable]:
     run per row of ``pcs`` (plant constants), in parallel, without a disturbance; row i of
     ``final`` gets x, x_dot, theta, theta_dot, max |theta|, max |F| and row i of ``rec``
     the last record.
+
+    Both run with one target throughout (the step reference); :func:`tracking_kernels`
+    gives the same two with p_d per sample.
     """
     key = (law_type.start, law_type.step)
+    found = _KERNELS.get(key)
+    if found is not None:
+        return found
+    track, batch_track = tracking_kernels(law_type)
+
+    def run(c, target, state, n, dt, dt_law, max_force, pc, f_d, traj, rec):
+        targets = np.full(n + 1, target)
+        return track(c, targets, state, n, dt, dt_law, max_force, pc, f_d, traj, rec)
+
+    def batch(c, target, state, n, dt, dt_law, max_force, pcs, final, rec):
+        batch_track(c, np.full(n + 1, target), state, n, dt, dt_law, max_force, pcs, final, rec)
+
+    found = _KERNELS[key] = (njit(error_model="numpy")(run), njit(error_model="numpy")(batch))
+    return found
+
+
+def tracking_kernels(law_type: type) -> tuple[Callable, Callable]:
+    """``(track, batch_track)``: :func:`kernels`' ``run`` and ``batch`` with ``targets``,
+    p_d at samples 0..n (:func:`crane_control.reference.samples`), in place of ``target``.
+    """
+    key = (law_type.start, law_type.step, "track")
     found = _KERNELS.get(key)
     if found is not None:
         return found
@@ -75,13 +99,13 @@ def kernels(law_type: type) -> tuple[Callable, Callable]:
     advance, command = jit(rk4), jit(command_force)
     n_rec = len(law_type.Record._fields)
 
-    def run(c, target, state, n, dt, dt_law, max_force, pc, f_d, traj, rec):
+    def track(c, targets, state, n, dt, dt_law, max_force, pc, f_d, traj, rec):
         keep = traj.shape[0] > n
-        z = start(state, target, c)
+        z = start(state, targets[0], c)
         d = 0.0  # the first sample starts the move with dt = 0
         max_th = max_f = 0.0
         for k in range(n + 1):
-            raw, z, r = step(state, d, target, c, z)
+            raw, z, r = step(state, d, targets[k], c, z)
             force = command(raw, max_force)
             if keep:
                 for i in range(4):
@@ -95,21 +119,21 @@ def kernels(law_type: type) -> tuple[Callable, Callable]:
             if k < n:
                 state = advance(state, force, f_d[k], dt, pc)
                 if raw - raw != 0.0:  # the law restarts on the next sample, with dt = 0
-                    z = start(state, target, c)
+                    z = start(state, targets[k + 1], c)
                     d = 0.0
                 else:
                     d = dt_law
         return state, z, r, max_th, max_f, raw
 
-    run_j = njit(error_model="numpy")(run)
+    run_j = njit(error_model="numpy")(track)
 
-    def batch(c, target, state, n, dt, dt_law, max_force, pcs, final, rec):
+    def batch(c, targets, state, n, dt, dt_law, max_force, pcs, final, rec):
         f_d = np.zeros(max(n, 1))
         no_traj = np.zeros((0, 6))
         no_rec = np.zeros((0, n_rec))
         for i in prange(pcs.shape[0]):
             pc = (pcs[i, 0], pcs[i, 1], pcs[i, 2], pcs[i, 3], pcs[i, 4], pcs[i, 5], pcs[i, 6])
-            out = run_j(c, target, state, n, dt, dt_law, max_force, pc, f_d, no_traj, no_rec)
+            out = run_j(c, targets, state, n, dt, dt_law, max_force, pc, f_d, no_traj, no_rec)
             s, _, r, max_th, max_f, _ = out
             final[i, 0], final[i, 1], final[i, 2], final[i, 3] = s
             final[i, 4], final[i, 5] = max_th, max_f

@@ -45,6 +45,16 @@ with ``tau_tr`` the new law's gain ``transfer_tau`` [s] (every law has it,
 :data:`~crane_control.laws.base.TRANSFER_TAU`; 0 disables the bias, and the force then
 jumps to the new law's value). The bias is ours, not the paper's (the paper never switches
 laws); a new move (first sample, restart, clock reset, a law error) clears it.
+
+Reference
+---------
+The law tracks p_d(t) of the loop's ``reference`` (:mod:`crane_control.reference`): the
+law's target is set to p_d(t) before every update. A move's path is planned at its first
+sample, from the trolley position there to ``target``, and again after :meth:`restart`,
+a clock reset, a new target (:meth:`ControlLoop.set_target`: a new shaped move from where
+the trolley is) or a new reference; the law's own restart after a non-finite output keeps
+the path. The time along it is the stamp minus the first sample's, so the offline paths
+(:func:`crane_control.reference.samples`) get the same values.
 """
 
 from __future__ import annotations
@@ -53,6 +63,7 @@ import math
 from dataclasses import dataclass
 
 from crane_control.laws.base import TRANSFER_TAU, ControlLaw
+from crane_control.reference import STEP, ReferenceSpec, evaluate, plan
 from crane_sim.model import PlantState
 
 DEFAULT_MAX_FORCE = 100.0
@@ -167,6 +178,8 @@ class ControlLoop:
     catch_law_errors : bool
         Turn an exception raised by the law into 0 N (the node: a law bug must not stop the
         controller). ``simulate`` passes False so a law bug shows as a traceback.
+    reference : ReferenceSpec
+        The path p_d(t) to ``target`` (module docstring); the default is the step.
 
     Attributes
     ----------
@@ -185,6 +198,7 @@ class ControlLoop:
         max_gap: float = DEFAULT_MAX_GAP,
         resync_after: int = DEFAULT_RESYNC_AFTER,
         catch_law_errors: bool = True,
+        reference: ReferenceSpec = STEP,
     ) -> None:
         for name, value in (("max_force", max_force), ("max_gap", max_gap)):
             reason = validate_loop_setting(name, value)
@@ -196,7 +210,13 @@ class ControlLoop:
             raise ValueError(f"resync_after must be an integer >= 1, got {resync_after!r}")
         self.law = law
         self.labels = record_labels(law)
-        self.target = float(target)  # p_d [m]
+        self.target = float(target)  # the end of the move [m]
+        self.reference = reference.checked()
+        self.reference_position = self.target  # p_d(t) [m] of the last step
+        self.reference_velocity = 0.0  # p_d'(t) [m/s] of the last step
+        self._replan = True  # plan the path at the next sample
+        self._plan: tuple = plan(STEP, self.target, self.target)
+        self._plan_ns = 0
         self.max_force = float(max_force)  # [N]
         self.max_gap = float(max_gap)  # [s]
         self.resync_after = resync_after
@@ -233,6 +253,7 @@ class ControlLoop:
                 return None
             c.clock_resets += 1  # accepted, so not counted as an old stamp
             restart = True
+            self._replan = True
         self._backward = 0
         if restart:
             dt = 0.0
@@ -244,6 +265,8 @@ class ControlLoop:
         self.last_stamp_ns = stamp_ns
         self.last_state = state
         law = self.law
+        if self.reference.kind != "step":
+            self._follow(state, stamp_ns, restart)
         if self.catch_law_errors:
             try:
                 if restart:
@@ -298,7 +321,21 @@ class ControlLoop:
         self.counters.restarts += 1
         self._restart = False
         self._set_bias(0.0)
-        self.law.reset(state, self.target)
+        self.law.reset(state, self.reference_position)
+
+    def _follow(self, state: PlantState, stamp_ns: int, restart: bool) -> None:
+        """Plan the path if due (from a finite position only), then hand p_d(t) to the law."""
+        x = state[0]
+        if self._replan and x - x == 0.0:
+            self._plan = plan(self.reference, x, self.target)
+            self._plan_ns, self._replan = stamp_ns, False
+        if self._replan:  # no position to start from yet: aim at the target
+            p, v = self.target, 0.0
+        else:
+            p, v, _ = evaluate(self._plan, (stamp_ns - self._plan_ns) * 1e-9)
+        self.reference_position, self.reference_velocity = p, v
+        if not restart:
+            self.law.target = p
 
     def record(self) -> tuple[float, ...]:
         """The record of the last step, named by :attr:`labels`: the law's record, then
@@ -334,7 +371,7 @@ class ControlLoop:
     def _switch_in(self, law: ControlLaw, state: PlantState, last_force: float) -> None:
         """Start ``law`` at ``state`` as a new move, with the bias ``last_force - F``."""
         self._set_bias(0.0)
-        law.reset(state, self.target)
+        law.reset(state, self.reference_position)
         tau = law.gains.get(TRANSFER_TAU.name, 0.0)
         if tau > 0.0 and math.isfinite(last_force):
             f0 = float(law.update(state, 0.0))  # dt = 0: no integrator or estimate moves
@@ -359,8 +396,22 @@ class ControlLoop:
         if not math.isfinite(target):
             raise ValueError(f"target must be finite [m], got {target!r}")
         self.target = float(target)
+        if self.reference.kind == "step":
+            self.reference_position = self.target
+        else:  # a new shaped move from where the trolley is, planned at the next sample
+            self._replan = True
+            if self.running:
+                self.reference_position = self.last_state[0]
         if self.running:
-            self._guarded(self.law.set_target, self.last_state, self.target)
+            self._guarded(self.law.set_target, self.last_state, self.reference_position)
+
+    def set_reference(self, reference: ReferenceSpec) -> None:
+        """A new reference (ValueError with the reason if it cannot be planned): the path
+        is planned again at the next sample, from where the trolley is to the target."""
+        self.reference = reference.checked()
+        self._replan = True
+        if reference.kind == "step":
+            self.reference_position, self.reference_velocity = self.target, 0.0
 
     def switch_law(self, law: ControlLaw) -> None:
         """Hand over to ``law`` at the last state: it starts there as a new move, plus the
@@ -375,6 +426,7 @@ class ControlLoop:
     def restart(self) -> None:
         """Clear integrators and estimates: the next sample starts a new move (dt = 0)."""
         self._restart = True
+        self._replan = True
 
     def _guarded(self, fn, *args) -> None:
         if not self.catch_law_errors:

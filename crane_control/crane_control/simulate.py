@@ -17,6 +17,7 @@ import numpy as np
 from crane_control.laws.base import ControlLaw
 from crane_control.laws.common import CachedLaw
 from crane_control.loop import DEFAULT_MAX_FORCE, TRANSFER_LABEL, ControlLoop, LoopCounters
+from crane_control.reference import STEP, ReferenceSpec, samples
 from crane_sim.model import REST, CraneParams, PlantState, plant_constants, rk4
 
 LOCKSTEP_T0 = 1.0
@@ -44,6 +45,7 @@ class Trajectory:
     law: str  # name of the law at the end of the run
     counters: LoopCounters = field(default_factory=LoopCounters)  # the loop's counts
     force_raw: np.ndarray | None = None  # [N] law output before saturation
+    reference: np.ndarray | None = None  # [m] p_d(t) the law tracked at each sample
 
 
 def simulate(
@@ -58,6 +60,7 @@ def simulate(
     t0: float = LOCKSTEP_T0,
     before_step: Callable[[int, ControlLoop], None] | None = None,
     compiled: bool = False,
+    reference: ReferenceSpec = STEP,
 ) -> Trajectory:
     """Run ``law`` against the model for ``duration`` [s].
 
@@ -90,7 +93,11 @@ def simulate(
         once compiled, at a compile cost once per law and process (docs/performance.md).
         It applies to a law written as ``start``/``step`` functions, without
         ``before_step``, with a sample period the loop integrates (``dt <= max_gap``);
-        elsewhere the plain loop        runs.
+        elsewhere the plain loop runs.
+    reference : ReferenceSpec
+        The path p_d(t) from the start position to ``target`` (:mod:`crane_control.reference`;
+        default: the step). The law tracks it through the loop, the compiled path takes
+        the same samples (:func:`crane_control.reference.samples`).
 
     A law that raises propagates its exception (``catch_law_errors=False``), so a law bug
     is a traceback here, not a silent 0 N. If ``before_step`` switches the law, ``record``
@@ -98,11 +105,14 @@ def simulate(
     """
     plant = plant if plant is not None else CraneParams()
     n = round(duration / dt)
-    loop = ControlLoop(law, target=target, max_force=max_force, catch_law_errors=False)
+    loop = ControlLoop(
+        law, target=target, max_force=max_force, catch_law_errors=False, reference=reference
+    )
     stamp0_ns = lockstep_stamp_ns(0, dt, t0)
     dt_ns = lockstep_stamp_ns(1, dt, t0) - stamp0_ns
     if compiled and before_step is None and _compilable(law, loop, dt_ns):
         return _run_compiled(law, loop, plant, n, dt, dt_ns, start, payload_force)
+    refs: list[float] = []
     labels = loop.labels
     nan_rec = (math.nan,) * len(labels)
     # Lists of tuples, converted once at the end: a numpy row assignment per step costs
@@ -123,13 +133,14 @@ def simulate(
             f, f_raw = r.force, r.force_raw
         add_row((s.x, s.x_dot, s.theta, s.theta_dot, f, f_raw))
         add_rec(loop.record() if loop.labels == labels else nan_rec)
+        refs.append(loop.reference_position)
         if k < n:
             f_d = payload_force(k * dt) if payload_force is not None else 0.0
             s = PlantState(*rk4(s, f, f_d, dt, pc))
     xs = np.array(rows, dtype=float)
     rec = np.array(recs, dtype=float).reshape(n + 1, len(labels))
     record = {lab: rec[:, i] for i, lab in enumerate(labels)}
-    return _trajectory(loop, dt, xs, xs[:, 4], xs[:, 5], record)
+    return _trajectory(loop, dt, xs, xs[:, 4], xs[:, 5], record, np.array(refs))
 
 
 def _compilable(law: ControlLaw, loop: ControlLoop, dt_ns: int) -> bool:
@@ -147,26 +158,25 @@ def _compilable(law: ControlLaw, loop: ControlLoop, dt_ns: int) -> bool:
 def _run_compiled(law, loop, plant, n, dt, dt_ns, start, payload_force) -> Trajectory:
     """``simulate`` through :func:`crane_control.compiled.kernels`; leaves the law and
     the loop's counters as the plain loop would."""
-    from crane_control.compiled import kernels  # numba is loaded only when asked for
+    from crane_control.compiled import tracking_kernels  # numba: only when asked for
 
-    run, _ = kernels(type(law))
+    run, _ = tracking_kernels(type(law))
     f_d = np.zeros(max(n, 1))
     if payload_force is not None:
         for k in range(n):
             f_d[k] = payload_force(k * dt)
     traj = np.empty((n + 1, 6))
     rec = np.empty((n + 1, len(law.Record._fields)))
-    c, target = law.run_constants, loop.target
+    c = law.run_constants
     state = (float(start[0]), float(start[1]), float(start[2]), float(start[3]))
+    refs = np.array(samples(loop.reference, state[0], loop.target, n, dt_ns))
     pc = plant_constants(plant)
-    _, z, r, _, _, _ = run(
-        c, target, state, n, dt, dt_ns * 1e-9, loop.max_force, pc, f_d, traj, rec
-    )
-    law.restore(target, z, r)
+    _, z, r, _, _, _ = run(c, refs, state, n, dt, dt_ns * 1e-9, loop.max_force, pc, f_d, traj, rec)
+    law.restore(float(refs[-1]), z, r)
     loop.counters = _counters(traj[:, 4], traj[:, 5])
     record = {lab: rec[:, i] for i, lab in enumerate(law.Record._fields)}
     record[TRANSFER_LABEL] = np.zeros(n + 1)  # no law switch: no transfer bias
-    return _trajectory(loop, dt, traj, traj[:, 5], traj[:, 4], record)
+    return _trajectory(loop, dt, traj, traj[:, 5], traj[:, 4], record, refs)
 
 
 def _counters(raw: np.ndarray, force: np.ndarray) -> LoopCounters:
@@ -194,6 +204,7 @@ def _trajectory(
     force: np.ndarray,
     force_raw: np.ndarray,
     record: dict[str, np.ndarray],
+    reference: np.ndarray,
 ) -> Trajectory:
     """A Trajectory from the per-sample ``columns`` (x, x_dot, theta, theta_dot first)."""
     return Trajectory(
@@ -208,4 +219,5 @@ def _trajectory(
         law=loop.law.name,
         counters=loop.counters,
         force_raw=force_raw,
+        reference=reference,
     )
