@@ -33,6 +33,8 @@ from crane_control.controller_params import (
     PLANT_PREFIX,
     build_law,
     plant_from,
+    reference_from,
+    reference_touched,
     schema,
     validate_config,
     validate_set,
@@ -142,6 +144,7 @@ class ControllerNode(Node):
             target=self._values["target_position"],
             max_force=self._values["max_force"],
             max_gap=self._values["max_gap"],
+            reference=reference_from(self._values),
         )
         self._law_changed()
 
@@ -213,7 +216,10 @@ class ControllerNode(Node):
         if "law" in accepted and v["law"] != self._law.name:
             old = self._law.name
             law = make_law(self._laws[v["law"]], v)
-            loop.target = new_target  # the new law takes over towards the current target
+            if target_changed:  # the new law takes over towards the new target
+                loop.set_target(new_target)
+            if reference_touched(accepted):
+                loop.set_reference(reference_from(v))
             loop.switch_law(law)
             self._law = law
             self._law_changed()
@@ -230,6 +236,8 @@ class ControllerNode(Node):
             law.set_gains(gains)
         if any(k.startswith(PLANT_PREFIX) for k in accepted):
             law.set_plant(plant_from(v))
+        if reference_touched(accepted):
+            loop.set_reference(reference_from(v))
         if target_changed:
             loop.set_target(new_target)
             self._log.info(f"new target {new_target:g} m: new move from the current state")

@@ -7,6 +7,8 @@ node (:mod:`crane_control.controller_node`) declares exactly it, the parameter-f
 
 - ``law``: the active law, one of :data:`crane_control.laws.LAWS`;
 - the settings of :data:`SETTINGS` (target, travel limits, saturation, gaps, stale input);
+- ``reference`` and its settings (:data:`REFERENCE`): the path p_d(t) every law tracks
+  (:mod:`crane_control.reference`);
 - ``plant.<field>`` (:data:`PLANT`): the nominal plant of the model-based laws, the fields
   of :class:`~crane_sim.model.CraneParams` with the units, defaults and ranges of
   :data:`~crane_sim.model.PARAMS`;
@@ -29,6 +31,7 @@ from crane_control.driver_config import DriverConfig
 from crane_control.laws import LAWS
 from crane_control.laws.base import ControlLaw
 from crane_control.loop import DEFAULT_MAX_FORCE, DEFAULT_MAX_GAP, LOOP_SETTINGS
+from crane_control.reference import REFERENCES, ReferenceSpec
 from crane_msgs_py.runtime.schema import Param, Schema, by_name, check_values
 from crane_sim.model import PARAM_UNITS, PARAMS, CraneParams
 
@@ -102,7 +105,38 @@ SETTINGS: dict[str, Param] = {
         ),
     )
 }
-"""The node's settings besides the law, the plant and the gains."""
+"""The node's settings besides the law, the reference, the plant and the gains."""
+
+_REF = ReferenceSpec()
+REFERENCE: tuple[Param, ...] = (
+    Param(
+        "reference",
+        _REF.kind,
+        "",
+        "path p_d(t) every law tracks to target_position: step (the paper), scurve "
+        "(jerk-limited), zv or zvd (input shaping for the nominal swing sqrt(g/l)); a new "
+        "value starts a new move from where the trolley is",
+        choices=REFERENCES,
+    ),
+    Param(
+        "scurve.max_velocity", _REF.max_velocity, "m/s", "scurve: largest |dp_d/dt|",
+        0.0, 100.0, strict_lo=True,
+    ),
+    Param(
+        "scurve.max_acceleration", _REF.max_acceleration, "m/s^2",
+        "scurve: largest |d^2 p_d/dt^2|", 0.0, 1e3, strict_lo=True,
+    ),
+    Param(
+        "scurve.max_jerk", _REF.max_jerk, "m/s^3", "scurve: largest |d^3 p_d/dt^3|",
+        0.0, 1e5, strict_lo=True,
+    ),
+    Param(
+        "shaper.damping", _REF.damping, "1",
+        "zv, zvd: damping ratio of the nominal swing the shaper is designed for (the model "
+        "has none)", 0.0, 0.99,
+    ),
+)  # fmt: skip
+"""``reference`` and the settings of the references."""
 
 PLANT_PREFIX = "plant."
 PLANT_DESCRIPTIONS = {
@@ -135,6 +169,7 @@ def schema(laws: Mapping[str, type[ControlLaw]] = LAWS, default_law: str = DEFAU
     return (
         Param("law", default_law, "", "control law", choices=tuple(sorted(laws))),
         *SETTINGS.values(),
+        *REFERENCE,
         *PLANT,
         *(p for name in sorted(laws) for p in law_params(name, laws[name])),
     )
@@ -180,6 +215,30 @@ def plant_from(values: Mapping[str, object]) -> CraneParams:
     return CraneParams(**{f: float(values[PLANT_PREFIX + f]) for f in PARAM_UNITS}).checked()
 
 
+def reference_from(values: Mapping[str, object]) -> ReferenceSpec:
+    """The reference from ``reference``, ``scurve.*``, ``shaper.*`` and the nominal
+    ``plant.cable_length`` and ``plant.gravity`` (ValueError with the reason if bad)."""
+    return ReferenceSpec(
+        str(values["reference"]),
+        float(values["scurve.max_velocity"]),
+        float(values["scurve.max_acceleration"]),
+        float(values["scurve.max_jerk"]),
+        float(values[PLANT_PREFIX + "cable_length"]),
+        float(values[PLANT_PREFIX + "gravity"]),
+        float(values["shaper.damping"]),
+    ).checked()
+
+
+def reference_touched(names) -> bool:
+    """Whether setting ``names`` may change the reference."""
+    return any(
+        n == "reference"
+        or n.startswith(("scurve.", "shaper."))
+        or n in (PLANT_PREFIX + "cable_length", PLANT_PREFIX + "gravity")
+        for n in names
+    )
+
+
 def gains_from(law: type[ControlLaw], values: Mapping[str, object]) -> dict[str, object]:
     """The gains of ``law`` from its ``<law>.<gain>`` values."""
     return {g.name: values[f"{law.name}.{g.name}"] for g in law.GAINS}
@@ -202,6 +261,14 @@ LawBuilder = Callable[[type[ControlLaw], Mapping[str, object]], ControlLaw]
 def _qualify(law_name: str, reason: str) -> str:
     """Prefix a law's own reason (a cross-gain condition) with the law's name."""
     return f"{law_name}: {reason}"
+
+
+def _reference_reason(values: Mapping[str, object]) -> str:
+    try:
+        reference_from(values)
+    except ValueError as e:
+        return f"reference cannot be planned: {e}"
+    return ""
 
 
 def _trial(law_name: str, laws, values, make: LawBuilder) -> str:
@@ -228,6 +295,9 @@ def validate_config(
     if reason:
         return reason
     reason = check_travel(values, {"target_position": values["target_position"]})
+    if reason:
+        return reason
+    reason = _reference_reason(values)
     if reason:
         return reason
     for law_name in sorted(laws):
@@ -264,6 +334,10 @@ def validate_set(
     merged = {**current, **proposed}
     if proposed.keys() & {"target_position", "travel_min", "travel_max"}:
         reason = check_travel(merged, proposed)
+        if reason:
+            return reason
+    if reference_touched(proposed):
+        reason = _reference_reason(merged)
         if reason:
             return reason
     touched = {n.partition(".")[0] for n in proposed} & set(laws)
