@@ -1,4 +1,4 @@
-"""Every control law x {nominal, Case 1, Case 2, Case 3} on the pure model: metrics and figures.
+"""Every control law x every case (x every --references) on the pure model: metrics and figures.
 
 Run through the wrapper (it sets up the environment first)::
 
@@ -29,12 +29,14 @@ import time
 from pathlib import Path
 
 from crane_control.laws import LAWS
+from crane_control.reference import REFERENCES
 from crane_control.scenarios import CASES
 from crane_control.tools.checkout import PARAMS, ROOT
 from crane_control.tools.compare import (
     MAX_DT_S,
     MAX_DURATION_S,
     default_out,
+    figure_key,
     parse_selection,
     plot_case,
     ros_differences,
@@ -65,6 +67,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--laws", default=",".join(LAWS), help="comma-separated laws")
     ap.add_argument("--cases", default=",".join(CASES), help="comma-separated cases")
+    ap.add_argument(
+        "--references",
+        default="step",
+        help="comma-separated references p_d(t): " + ", ".join(REFERENCES) + " (step)",
+    )
     ap.add_argument("--no-plots", action="store_true", help="skip the figures")
     ap.add_argument("--ros", action="store_true", help="through the ROS nodes in lock-step (slow)")
     args = ap.parse_args(argv)
@@ -72,6 +79,9 @@ def main(argv: list[str] | None = None) -> int:
     if why:
         ap.error(why)
     cases, why = parse_selection(args.cases, list(CASES), "cases")
+    if why:
+        ap.error(why)
+    refs, why = parse_selection(args.references, list(REFERENCES), "references")
     if why:
         ap.error(why)
     if not (0.0 < args.duration <= MAX_DURATION_S):
@@ -108,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
             return 2
 
     t0 = time.perf_counter()
-    trajs, rows = run_all(laws, cases, args.duration, args.dt, PARAMS)
+    trajs, rows = run_all(laws, cases, args.duration, args.dt, PARAMS, refs)
     diff = None
     if args.ros:
         from crane_msgs_py.runtime.domain import hold_domain_or_exit
@@ -116,7 +126,14 @@ def main(argv: list[str] | None = None) -> int:
         hold_domain_or_exit("scripts/compare")
         pure_trajs, pure_rows = trajs, rows
         trajs, rows = run_all_ros(
-            laws, cases, args.duration, args.dt, out, ROOT / "scripts" / "experiment.py", PARAMS
+            laws,
+            cases,
+            args.duration,
+            args.dt,
+            out,
+            ROOT / "scripts" / "experiment.py",
+            PARAMS,
+            refs,
         )
         diff = ros_differences(pure_trajs, pure_rows, trajs, rows)
     elapsed = time.perf_counter() - t0
@@ -125,7 +142,9 @@ def main(argv: list[str] | None = None) -> int:
     write_markdown(rows, out / "metrics.md", command.strip())
     if not args.no_plots:
         for case in cases:
-            plot_case(case, trajs[case], out / f"compare-{case}.png")
+            for ref in refs:
+                key = figure_key(case, ref)
+                plot_case(case, trajs[key], out / f"compare-{key}.png", ref)
     print((out / "metrics.md").read_text())
     print(f"{len(rows)} runs of {args.duration:g} s in {elapsed:.1f} s; wrote {out}")
     if diff is not None:

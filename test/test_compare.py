@@ -59,11 +59,11 @@ def test_compare_writes_csv_markdown_and_one_figure_per_case(tmp_path):
     assert r.returncode == 0, r.stderr
     with open(out / "metrics.csv") as f:
         rows = list(csv.DictReader(f))
-    assert len(rows) == len(LAWS) * 4
+    assert len(rows) == len(LAWS) * len(CASES)
     assert {(row["case"], row["law"]) for row in rows} == {(c, law) for c in CASES for law in LAWS}
     assert all(math.isfinite(float(row["max_swing_deg"])) for row in rows)
     md = (out / "metrics.md").read_text()
-    assert md.count("| apdsmc |") == 4 and "settling_time_s" in md
+    assert md.count("| apdsmc |") == len(CASES) and "settling_time_s" in md
     for case in CASES:
         png = out / f"compare-{case}.png"
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000

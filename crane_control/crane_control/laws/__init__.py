@@ -8,6 +8,7 @@ paper compares (Section IV, Table I). Pure: no rclpy.
 """
 
 from crane_control.laws.apdsmc import APDSMCLaw
+from crane_control.laws.apdsmc_plus import APDSMCPlusLaw
 from crane_control.laws.base import ControlLaw, GainSpec
 from crane_control.laws.ecc import ECCLaw
 from crane_control.laws.lqr import LQRLaw
@@ -20,6 +21,7 @@ LAWS: dict[str, type[ControlLaw]] = {
     "ecc": ECCLaw,
     "smc": SMCLaw,
     "pd": PDLaw,
+    "apdsmc_plus": APDSMCPlusLaw,
 }
 """law name -> class, in the order tools list them. Add new laws at the end: a law's
 ``law_id`` is its position here."""
@@ -39,6 +41,7 @@ __all__ = [
     "LAW_NAMES",
     "PAPER_LAWS",
     "APDSMCLaw",
+    "APDSMCPlusLaw",
     "ControlLaw",
     "ECCLaw",
     "GainSpec",

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from crane_control.laws import LAWS
 from crane_control.metrics import METRIC_KEYS, metrics_of_trajectory
+from crane_control.reference import ReferenceSpec
 from crane_control.scenarios import CASES, load_case, table1_gains
 from crane_control.simulate import simulate
 
@@ -63,19 +64,44 @@ def default_out(root: Path, now: _dt.datetime | None = None) -> Path:
             k += 1
 
 
-def run_all(laws, cases, duration: float, dt: float, params_dir: Path):
-    """{case: {law: Trajectory}} and a list of metric rows."""
+def figure_key(case: str, reference: str) -> str:
+    """The key of a (case, reference) pair in the results and its figure's name:
+    the case for the step reference (the paper's), else ``<case>-<reference>``."""
+    return case if reference == "step" else f"{case}-{reference}"
+
+
+def reference_spec(reference: str, nominal) -> ReferenceSpec:
+    """The reference ``reference`` with the node's defaults, shaped for ``nominal``."""
+    return ReferenceSpec(
+        reference, cable_length=nominal.cable_length, gravity=nominal.gravity
+    ).checked()
+
+
+def run_all(laws, cases, duration: float, dt: float, params_dir: Path, references=("step",)):
+    """{figure_key: {law: Trajectory}} and a list of metric rows (case, reference, law)."""
     gains = table1_gains(params_dir)
     trajs: dict[str, dict] = {}
     rows = []
     for case in cases:
         plant, disturbance, nominal, target = load_case(case, params_dir)
-        trajs[case] = {}
-        for name in laws:
-            law = LAWS[name](gains.get(name) or None, nominal)
-            tr = simulate(law, plant, duration, dt, target=target, payload_force=disturbance)
-            trajs[case][name] = tr
-            rows.append({"case": case, "law": name, **metrics_of_trajectory(tr)})
+        for ref in references:
+            key = figure_key(case, ref)
+            trajs[key] = {}
+            spec = reference_spec(ref, nominal)
+            for name in laws:
+                law = LAWS[name](gains.get(name) or None, nominal)
+                tr = simulate(
+                    law,
+                    plant,
+                    duration,
+                    dt,
+                    target=target,
+                    payload_force=disturbance,
+                    reference=spec,
+                )
+                trajs[key][name] = tr
+                m = metrics_of_trajectory(tr)
+                rows.append({"case": case, "reference": ref, "law": name, **m})
     return trajs, rows
 
 
@@ -94,7 +120,7 @@ def _fmt(key: str, v: float) -> str:
 
 def write_csv(rows, path: Path) -> None:
     with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=["case", "law", *METRIC_KEYS])
+        w = csv.DictWriter(f, fieldnames=["case", "reference", "law", *METRIC_KEYS])
         w.writeheader()
         for r in rows:
             w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in r.items()})
@@ -108,22 +134,27 @@ def write_markdown(rows, path: Path, command: str) -> None:
         " (n/a: undefined, e.g. never settled in the 2 % band, or never stopped).",
         "",
     ]
+    refs = list(dict.fromkeys(r.get("reference", "step") for r in rows))
     for case, c in CASES.items():
-        sub = [r for r in rows if r["case"] == case]
-        if not sub:
-            continue
-        lines += [f"## {case} ({c.title})", ""]
-        lines.append("| law | " + " | ".join(METRIC_KEYS) + " |")
-        lines.append("|---|" + "---:|" * len(METRIC_KEYS))
-        for r in sub:
-            lines.append(
-                f"| {r['law']} | " + " | ".join(_fmt(k, r[k]) for k in METRIC_KEYS) + " |"
-            )
-        lines.append("")
+        for ref in refs:
+            sub = [r for r in rows if r["case"] == case and r.get("reference", "step") == ref]
+            if not sub:
+                continue
+            lines += [
+                f"## {case} ({c.title})" + ("" if ref == "step" else f", reference {ref}"),
+                "",
+            ]
+            lines.append("| law | " + " | ".join(METRIC_KEYS) + " |")
+            lines.append("|---|" + "---:|" * len(METRIC_KEYS))
+            for r in sub:
+                lines.append(
+                    f"| {r['law']} | " + " | ".join(_fmt(k, r[k]) for k in METRIC_KEYS) + " |"
+                )
+            lines.append("")
     path.write_text("\n".join(lines))
 
 
-def plot_case(case: str, trajs: dict, path: Path) -> None:
+def plot_case(case: str, trajs: dict, path: Path, reference: str = "step") -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -139,6 +170,9 @@ def plot_case(case: str, trajs: dict, path: Path) -> None:
         target = tr.target
     if target is not None:
         axes[0].axhline(target, color="k", ls=":", lw=0.8, label="p_d")
+    ref = next(iter(trajs.values()), None)
+    if reference != "step" and getattr(ref, "reference", None) is not None:
+        axes[0].plot(ref.t, ref.reference, color="k", ls="--", lw=0.8, label="p_d(t)")
     axes[0].set_ylabel("x [m]")
     axes[1].set_ylabel("θ [deg]")
     axes[2].set_ylabel("F [N]")
@@ -146,7 +180,8 @@ def plot_case(case: str, trajs: dict, path: Path) -> None:
     for ax in axes:
         ax.grid(True, alpha=0.3)
     axes[0].legend(loc="lower right", ncol=3, fontsize=8)
-    axes[0].set_title(f"{case}: {CASES[case].title} (Table I gains, nominal controller model)")
+    what = "" if reference == "step" else f", reference {reference}"
+    axes[0].set_title(f"{case}: {CASES[case].title}{what} (Table I gains, nominal model)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -169,7 +204,14 @@ class _LoggedRun:
 
 
 def run_all_ros(
-    laws, cases, duration: float, dt: float, out: Path, experiment: Path, params_dir: Path
+    laws,
+    cases,
+    duration: float,
+    dt: float,
+    out: Path,
+    experiment: Path,
+    params_dir: Path,
+    references=("step",),
 ):
     """The runs of :func:`run_all` through the ROS nodes in lock-step (``experiment`` is
     scripts/experiment.py; one run folder each under ``out/ros``). The logger keeps steps
@@ -181,11 +223,18 @@ def run_all_ros(
 
     trajs: dict[str, dict] = {}
     rows = []
-    for case in cases:
+    for case, ref in ((c, r) for c in cases for r in references):
         _, _, _, target = load_case(case, params_dir)
-        trajs[case] = {}
+        key = figure_key(case, ref)
+        trajs[key] = {}
+        extra = []
+        if ref != "step":
+            ref_file = out / "ros" / f"reference-{ref}.yaml"
+            ref_file.parent.mkdir(parents=True, exist_ok=True)
+            ref_file.write_text(f"crane_controller:\n  ros__parameters:\n    reference: {ref}\n")
+            extra = ["--params", str(ref_file)]
         for name in laws:
-            run = out / "ros" / f"{case}-{name}"
+            run = out / "ros" / f"{key}-{name}"
             argv = [
                 sys.executable,
                 str(experiment),
@@ -199,6 +248,7 @@ def run_all_ros(
                 repr(duration + dt),
                 "--out",
                 str(run),
+                *extra,
             ]
             t0 = time.perf_counter()
             r = subprocess.run(
@@ -210,11 +260,12 @@ def run_all_ros(
             )
             if r.returncode != 0:
                 print(r.stdout[-3000:], r.stderr[-3000:], file=sys.stderr)
-                raise SystemExit(f"scripts/compare --ros: {case}/{name} failed")
+                raise SystemExit(f"scripts/compare --ros: {key}/{name} failed")
             tr = _LoggedRun(pd.read_csv(run / "log.csv"), target)
-            print(f"  ros {case:14s} {name:7s} {time.perf_counter() - t0:5.1f} s", flush=True)
-            trajs[case][name] = tr
-            rows.append({"case": case, "law": name, **metrics_of_trajectory(tr)})
+            print(f"  ros {key:20s} {name:11s} {time.perf_counter() - t0:5.1f} s", flush=True)
+            trajs[key][name] = tr
+            m = metrics_of_trajectory(tr)
+            rows.append({"case": case, "reference": ref, "law": name, **m})
     return trajs, rows
 
 
