@@ -51,6 +51,20 @@ def _project(p, c):
     return (min(max(p[0], -lim1), lim1), min(max(p[1], -lim2), lim2), min(max(p[2], -lim3), lim3))
 
 
+def estimate_step(p1, p2, p3, om1, om2, om3, s, dt, is1, is2, is3):
+    """One Euler step of eq. (18), sign flipped (decision 1): the unprojected estimate."""
+    return p1 + dt * is1 * om1 * s, p2 + dt * is2 * om2 * s, p3 + dt * is3 * om3 * s
+
+
+def clip3(q1, q2, q3, lim1, lim2, lim3):
+    """Each q_i clipped to [-lim_i, lim_i]: the box projection of decision 7."""
+    return (
+        lim1 if q1 > lim1 else (-lim1 if q1 < -lim1 else q1),
+        lim2 if q2 > lim2 else (-lim2 if q2 < -lim2 else q2),
+        lim3 if q3 > lim3 else (-lim3 if q3 < -lim3 else q3),
+    )
+
+
 def start(state, target, c):
     """z = (int(theta) [rad s], theta of the last sample [rad], P_hat_1..3): P_hat = 0
     (paper), int(theta) anchored per decision 3."""
@@ -73,15 +87,11 @@ def step(state, dt, target, c, z):
     if dt > 0.0:
         I_new = I + 0.5 * dt * (th + th_prev)  # int(theta), trapezoidal
         # eq. (18), sign flipped (decision 1); then the box projection (decision 7)
-        q1 = p1 + dt * is1 * om1 * s
-        q2 = p2 + dt * is2 * om2 * s
-        q3 = p3 + dt * is3 * om3 * s
+        q1, q2, q3 = estimate_step(p1, p2, p3, om1, om2, om3, s, dt, is1, is2, is3)
         # x - x == 0 only for finite x: a bad sample must not poison the integrators
         if (I_new + q1 + q2 + q3) - (I_new + q1 + q2 + q3) == 0.0:
             I = I_new
-            p1 = lim1 if q1 > lim1 else (-lim1 if q1 < -lim1 else q1)
-            p2 = lim2 if q2 > lim2 else (-lim2 if q2 < -lim2 else q2)
-            p3 = lim3 if q3 > lim3 else (-lim3 if q3 < -lim3 else q3)
+            p1, p2, p3 = clip3(q1, q2, q3, lim1, lim2, lim3)
     if th - th == 0.0:
         th_prev = th
     e_xi = x - gamma * I - target  # eqs. (7), (12)

@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from crane_control.laws.apdsmc import APDSMCLaw
+from crane_control.laws.apdsmc import APDSMCLaw, _project, clip3, estimate_step
 from crane_control.laws.base import GainSpec
 from crane_control.laws.common import CachedLaw
 from crane_sim.model import friction_rx
@@ -81,14 +81,10 @@ def step(state, dt, target, c, z):
         # the integral runs only near the target (anti-windup): it removes what the
         # friction leaves at the end of a move, not the move itself
         J_new = J + dt * int_s if abs(int_s) < band else J
-        q1 = p1 + dt * is1 * om1 * s  # eq. (18) as in APD-SMC (decision 1)
-        q2 = p2 + dt * is2 * om2 * s
-        q3 = p3 + dt * is3 * om3 * s
-        if (J_new + q1 + q2 + q3) - (J_new + q1 + q2 + q3) == 0.0:
+        q1, q2, q3 = estimate_step(p1, p2, p3, om1, om2, om3, s, dt, is1, is2, is3)  # (18)
+        if (J_new + q1 + q2 + q3) - (J_new + q1 + q2 + q3) == 0.0:  # finite only
             J = J_new
-            p1 = lim1 if q1 > lim1 else (-lim1 if q1 < -lim1 else q1)
-            p2 = lim2 if q2 > lim2 else (-lim2 if q2 < -lim2 else q2)
-            p3 = lim3 if q3 > lim3 else (-lim3 if q3 < -lim3 else q3)
+            p1, p2, p3 = clip3(q1, q2, q3, lim1, lim2, lim3)
     if use_sign:
         sw = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
     else:
@@ -177,7 +173,5 @@ class APDSMCPlusLaw(CachedLaw):
     step = staticmethod(step)
 
     def _refresh(self) -> None:
-        if self._z:  # a smaller p_hat_limit applies at once
-            lim = self._c[8:11]
-            p = self._z[1:4]
-            self._z = (self._z[0], *(min(max(v, -m), m) for v, m in zip(p, lim, strict=True)))
+        if self._z:  # a smaller p_hat_limit applies at once (limits at c[8:11], as APD-SMC's)
+            self._z = (self._z[0], *_project(self._z[1:4], self._c))
