@@ -10,6 +10,7 @@ import pytest
 from crane_control.controller_params import (
     DEFAULT_TARGET,
     PLANT_PREFIX,
+    REFERENCE,
     SETTINGS,
     parameter_names,
     validate_config,
@@ -25,6 +26,7 @@ def defaults(law: str = "apdsmc") -> dict[str, object]:
     """Every parameter of the node at its default, as the node holds them."""
     values: dict[str, object] = {"law": law}
     values.update({name: s.default for name, s in SETTINGS.items()})
+    values.update({p.name: p.default for p in REFERENCE})
     plant = CraneParams()
     values.update({PLANT_PREFIX + f: getattr(plant, f) for f in PARAM_UNITS})
     for name, cls in LAWS.items():

@@ -118,7 +118,7 @@ def controller_file(tmp_path, body: str):
         ("    max_force: .nan\n", "max_force must be finite [N], got nan"),
         (
             "    law: magic\n",
-            "unknown law 'magic': choose one of apdsmc, ecc, lqr, pd, smc",
+            "unknown law 'magic': choose one of apdsmc, apdsmc_plus, ecc, lqr, pd, smc",
         ),
     ],
     ids=lambda v: v.split(":")[0].strip() if v.endswith("\n") else None,

@@ -21,7 +21,7 @@ class APDSMCPlusRecord(NamedTuple):
     int_s_m: float  # int(s) = e_xi - alpha theta, e_xi with the swing-state int(theta) [m]
     int_theta_rads: float  # -(l theta_dot + x_dot)/g: int(theta) of eq. (31) [rad s]
     e_xi_m: float  # e_xi of eq. (12) with that int(theta) [m]
-    int2_s_ms: float  # integral of int(s) [m s]
+    f_integral_n: float  # -k_i * integral of int(s) [N]
     f_friction_n: float  # nominal friction fed forward [N]
     P_hat_1_kg: float  # estimate of m_x + m_p [kg]
     P_hat_2_n: float  # estimate of the friction the feed-forward leaves [N]
@@ -98,7 +98,7 @@ def step(state, dt, target, c, z):
         int_s_m=int_s,
         int_theta_rads=I,
         e_xi_m=e_xi,
-        int2_s_ms=J,
+        f_integral_n=-ki * J,
         f_friction_n=f_ff,
         P_hat_1_kg=p1,
         P_hat_2_n=p2,
