@@ -3,7 +3,7 @@
 # Every gain is a live parameter <law>.<gain>; see docs/laws.md for units and meaning.
 # Doubles are written with a dot (50.0: a YAML 50 is an integer, refused for a double);
 # the options are booleans. Check a file before a run: python -m crane_control.paramfiles.
-# pd is not in the paper: its gains are this suite's baseline defaults.
+# pd and apdsmc_plus are not in the paper: their gains are this suite's defaults.
 crane_controller:
   ros__parameters:
     apdsmc:
@@ -34,3 +34,15 @@ crane_controller:
       k_d: 25.0          # [N s/m]
       k_theta: -10.0     # [N/rad]
       k_omega: -5.0      # [N s/rad]
+    apdsmc_plus:         # not in the paper (docs/laws.md): APD-SMC's Table I gains, then its own
+      k_p: 50.0          # [N/m]    as apdsmc
+      k_d: 6.0           # [N s/m]
+      k_s: 10.0          # [N]
+      gamma: 8.0         # [m/(rad s)]
+      alpha: 10.0        # [m/rad]
+      sigma: [20.0, 20.0, 20.0]
+      k_i: 45.0          # [N/(m s)] integral of int(s), within integral_band
+      integral_band: 0.01  # [m]
+      k_v: 27.0          # [N s/m]  trolley damping
+      friction_ff: 0.61  # [1]      fraction of the nominal friction fed forward
+      lambda_ff: 3.1     # [1/s]    ... at x_dot - lambda_ff int(s)

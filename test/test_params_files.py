@@ -21,12 +21,14 @@ from crane_sim.model import (
     validate_params,
     wind_disturbance,
 )
+from crane_sim.settings import SCHEMA as SIM_SCHEMA
 from crane_sim.settings import validate_settings
 
 from helpers import ROOT
 
 PARAMS = ROOT / "params"
 CONTROLLER = by_name(SCHEMA)
+SIM = by_name(SIM_SCHEMA)
 FILES = sorted(p.name for p in PARAMS.glob("*.yaml"))
 
 # Table I of the paper, typed in from the paper (not from the code), with the parameter
@@ -83,13 +85,18 @@ def node_params(name: str, node: str) -> dict:
 
 def test_the_expected_files_exist():
     cases = {c.params_file for c in CASES.values() if c.params_file}
-    assert len(cases) == 3  # Cases 1-3 of Section IV
+    assert len(cases) == 4  # Cases 1-3 of Section IV and wind
     assert set(FILES) >= {GAINS_FILE, TESTBED_FILE, *cases}
 
 
 def is_option(node: str, key: str) -> bool:
     """A boolean of the controller's schema (apdsmc.use_sign, lqr.synthesize)."""
     return node == "crane_controller" and CONTROLLER[key].type == "bool"
+
+
+def is_choice(node: str, key: str) -> bool:
+    """A string with choices of the simulator's schema (disturbance_shape)."""
+    return node == "crane_sim" and bool(SIM[key].choices)
 
 
 @pytest.mark.parametrize("name", FILES)
@@ -102,6 +109,9 @@ def test_structure_is_node_then_ros__parameters_and_every_value_a_float_or_an_op
         for key, v in flatten(body["ros__parameters"]).items():
             if is_option(node, key):
                 assert type(v) is bool, (name, key, v)
+                continue
+            if is_choice(node, key):
+                assert v in SIM[key].choices, (name, key, v)
                 continue
             values = v if isinstance(v, list) else [v]
             assert values and all(type(e) is float and math.isfinite(e) for e in values), (
@@ -122,6 +132,9 @@ def test_rclpy_reads_every_file_as_doubles_and_the_options_as_booleans(name):
         for key, p in params.items():
             if is_option(node, key):
                 assert p.value.type == ParameterType.PARAMETER_BOOL, key
+                continue
+            if is_choice(node, key):
+                assert p.value.type == ParameterType.PARAMETER_STRING, key
                 continue
             assert p.value.type in (
                 ParameterType.PARAMETER_DOUBLE,
