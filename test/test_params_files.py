@@ -14,13 +14,21 @@ from crane_control.laws import LAWS
 from crane_control.paramfiles import check_files
 from crane_control.scenarios import CASES, GAINS_FILE, TESTBED_FILE
 from crane_msgs_py.runtime.schema import by_name
-from crane_sim.model import PARAM_UNITS, CraneParams, case3_disturbance, validate_params
+from crane_sim.model import (
+    PARAM_UNITS,
+    CraneParams,
+    case3_disturbance,
+    validate_params,
+    wind_disturbance,
+)
+from crane_sim.settings import SCHEMA as SIM_SCHEMA
 from crane_sim.settings import validate_settings
 
 from helpers import ROOT
 
 PARAMS = ROOT / "params"
 CONTROLLER = by_name(SCHEMA)
+SIM = by_name(SIM_SCHEMA)
 FILES = sorted(p.name for p in PARAMS.glob("*.yaml"))
 
 # Table I of the paper, typed in from the paper (not from the code), with the parameter
@@ -48,7 +56,12 @@ TESTBED = {
     "friction_epsilon": 0.01,
     "friction_k_rx": -0.5,
 }
-DISTURBANCE_KEYS = {"disturbance_force", "disturbance_start", "disturbance_end"}
+DISTURBANCE_KEYS = {
+    "disturbance_force",
+    "disturbance_start",
+    "disturbance_end",
+    "disturbance_shape",
+}
 
 
 def load(name: str) -> dict:
@@ -72,13 +85,18 @@ def node_params(name: str, node: str) -> dict:
 
 def test_the_expected_files_exist():
     cases = {c.params_file for c in CASES.values() if c.params_file}
-    assert len(cases) == 3  # Cases 1-3 of Section IV
+    assert len(cases) == 4  # Cases 1-3 of Section IV and wind
     assert set(FILES) >= {GAINS_FILE, TESTBED_FILE, *cases}
 
 
 def is_option(node: str, key: str) -> bool:
     """A boolean of the controller's schema (apdsmc.use_sign, lqr.synthesize)."""
     return node == "crane_controller" and CONTROLLER[key].type == "bool"
+
+
+def is_choice(node: str, key: str) -> bool:
+    """A string with choices of the simulator's schema (disturbance_shape)."""
+    return node == "crane_sim" and bool(SIM[key].choices)
 
 
 @pytest.mark.parametrize("name", FILES)
@@ -91,6 +109,9 @@ def test_structure_is_node_then_ros__parameters_and_every_value_a_float_or_an_op
         for key, v in flatten(body["ros__parameters"]).items():
             if is_option(node, key):
                 assert type(v) is bool, (name, key, v)
+                continue
+            if is_choice(node, key):
+                assert v in SIM[key].choices, (name, key, v)
                 continue
             values = v if isinstance(v, list) else [v]
             assert values and all(type(e) is float and math.isfinite(e) for e in values), (
@@ -111,6 +132,9 @@ def test_rclpy_reads_every_file_as_doubles_and_the_options_as_booleans(name):
         for key, p in params.items():
             if is_option(node, key):
                 assert p.value.type == ParameterType.PARAMETER_BOOL, key
+                continue
+            if is_choice(node, key):
+                assert p.value.type == ParameterType.PARAMETER_STRING, key
                 continue
             assert p.value.type in (
                 ParameterType.PARAMETER_DOUBLE,
@@ -187,17 +211,28 @@ def test_cases_1_and_2_change_only_the_simulated_plant(name, expect):
     assert validate_settings(sim) == ""
 
 
-def test_case3_is_the_1_degree_push_of_the_model_from_8_to_9_s():
+def test_case3_is_the_1_degree_knock_of_the_model_at_8_s():
     doc = load("case3_disturbance.yaml")
     assert list(doc) == ["crane_sim"]
     sim = node_params("case3_disturbance.yaml", "crane_sim")
     assert set(sim) == DISTURBANCE_KEYS
     d = case3_disturbance()
     assert sim["disturbance_force"] == pytest.approx(d.force, rel=1e-5)
+    assert (sim["disturbance_start"], sim["disturbance_end"]) == (d.start, d.end) == (8.0, 8.1)
+    assert sim["disturbance_shape"] == d.shape == "half_sine"
+    assert validate_settings(sim) == ""
+
+
+def test_wind_is_the_1_degree_push_of_the_model_from_8_to_9_s():
+    sim = node_params("case5_wind.yaml", "crane_sim")
+    assert set(sim) == DISTURBANCE_KEYS
+    d = wind_disturbance()
+    assert sim["disturbance_force"] == pytest.approx(d.force, rel=1e-5)
     assert sim["disturbance_force"] == pytest.approx(
         1.025 * 9.81 * math.tan(math.radians(1.0)), rel=1e-5
     )
     assert (sim["disturbance_start"], sim["disturbance_end"]) == (d.start, d.end) == (8.0, 9.0)
+    assert sim["disturbance_shape"] == d.shape == "constant"
     assert validate_settings(sim) == ""
 
 
