@@ -26,11 +26,14 @@ from pathlib import Path
 import pytest
 
 from helpers import NodeProcess, executable
+from crane_control.tools.lifecycle_client import LifecycleClient
+from crane_control.tools.lifecycle_client import arm as lifecycle_arm
 
 pytestmark = [pytest.mark.node, pytest.mark.timeout(90)]
 
 COUNTS_PER_RADIAN = 16384 / (2 * math.pi)
 TEST_TIMEOUTS = ("-p", "command_timeout:=0.5", "-p", "device_timeout:=0.5")
+AUTOSTART = ("-p", "autostart:=true")  # configured at start (inactive); activate arms
 BOARD_TIMEOUTS = ("--link-timeout", "2.0", "--command-hold", "2.0")
 
 
@@ -147,6 +150,7 @@ class Harness:
             for n in ("arm", "disarm", "reset", "emergency_stop")
         }
         self.params = AsyncParameterClient(self.node, "crane_driver")
+        self.lc = LifecycleClient(self.node)
         self.executor = EventsExecutor(context=context)
         self.executor.add_node(self.node)
         self._spin = BackgroundSpin(self.executor)
@@ -181,6 +185,10 @@ class Harness:
             pytest.fail(f"/crane_driver/{name} did not answer")
         r = fut.result()
         return r.success, r.message
+
+    def arm(self) -> tuple[bool, str]:
+        """Arm through the life cycle: activate if inactive, ~/arm if already active."""
+        return lifecycle_arm(self.lc, self.call)
 
     def set_param(self, name: str, value) -> tuple[bool, str]:
         from rclpy.parameter import Parameter
@@ -243,8 +251,8 @@ class Rig:
         self.h.force = force
         self.wait_samples(50)
         time.sleep(0.1)
-        ok, msg = self.h.call("arm")
-        assert ok, msg
+        ok, msg = self.h.arm()
+        assert ok, f"{msg}\n{self.driver.output()}"
         self.wait_applied(force)
 
     def wait_fault(self, name: str, timeout: float = 5.0) -> dict[str, str]:
@@ -272,7 +280,7 @@ def rig(tmp_path, start_node, ros_context):
             link = ("-p", "transport:=serial", "-p", f"serial_port:={tb.pty_link}")
         else:
             link = ("-p", "transport:=udp", "-p", f"udp_port:={tb.info['udp_port']}")
-        drv = start_node("crane_control", "driver", *link, *timeouts, *driver)
+        drv = start_node("crane_control", "driver", *link, *AUTOSTART, *timeouts, *driver)
         h = Harness(ros_context, listen=samples)
         made.append(h)
         r = Rig(tb, drv, h)
@@ -361,8 +369,11 @@ def test_a_disarmed_driver_never_sends_a_nonzero_command(rig):
 
 def test_arm_is_refused_without_a_controller_and_then_follows_the_command(rig):
     r = rig()
-    ok, msg = r.h.call("arm")
-    assert not ok and "start the controller before arming" in msg
+    ok, msg = r.h.call("arm")  # inactive: ~/arm is the active state's
+    assert not ok and "activate" in msg
+    ok, msg = r.h.arm()  # activate arms, refused without a controller: stays inactive
+    assert not ok and r.h.lc.get_state() == "inactive"
+    assert wait_for(lambda: "start the controller before arming" in r.driver.output(), 5.0)
     assert r.tb.status()["max_abs_command"] == 0.0
     r.arm_and_drive(3.0)
     assert r.h.fresh_diag()["mode"] == "armed"
@@ -443,7 +454,7 @@ def test_every_fault_ends_in_zero_force_and_a_latched_reported_fault(rig, fault)
     assert r.applied() == 0.0  # reset never re-arms
     assert r.h.fresh_diag()["mode"] == "disarmed"
     time.sleep(0.1)
-    ok, msg = r.h.call("arm")
+    ok, msg = r.h.call("arm")  # still active: ~/arm arms again
     assert ok, msg
     r.wait_applied(3.0)
 
@@ -595,7 +606,9 @@ def test_serial_transport_over_a_pty_resyncs_and_drives(rig):
 
 
 def test_a_missing_serial_port_stops_the_driver_with_a_clear_message(start_node, tmp_path):
-    p = start_node("crane_control", "driver", "-p", f"serial_port:={tmp_path / 'no-such-tty'}")
+    p = start_node(
+        "crane_control", "driver", *AUTOSTART, "-p", f"serial_port:={tmp_path / 'no-such-tty'}"
+    )
     assert p.wait(30.0) == 2
     assert "cannot open serial port" in p.output()
 
@@ -617,7 +630,7 @@ def _arm_once_commands_flow(r: Rig, ctl: NodeProcess) -> None:
     assert wait_for(lambda: r.tb.status()["commands"] > 500, 30.0), r.driver.output()
     deadline = time.monotonic() + 20.0
     while True:
-        ok, msg = r.h.call("arm")
+        ok, msg = r.h.arm()
         if ok or time.monotonic() > deadline:
             break
         time.sleep(0.2)

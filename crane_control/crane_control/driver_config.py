@@ -77,6 +77,14 @@ CONNECTION: Schema = (
         MAX_PRIORITY,
         read_only=True,
     ),
+    Param(
+        "autostart",
+        False,
+        "",
+        "configure at start (open the link, check board and calibration; inactive, 0 N); "
+        "never activates",
+        read_only=True,
+    ),
 )
 """The node's parameters for the link to the board (read-only; not the core's)."""
 

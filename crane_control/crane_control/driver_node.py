@@ -7,6 +7,9 @@ and logger cannot tell which plant runs. The wire protocol is
 or UDP (:mod:`crane_control.driver_transport`); every decision about force is
 :class:`~crane_control.driver_core.DriverCore`'s.
 
+Life cycle: a managed node (``rclpy.lifecycle``), unconfigured at start; the states, the
+transitions and which service works in which are :mod:`crane_control.driver_lifecycle`'s.
+
 Threads. Device I/O runs in a thread of its own (:class:`~crane_control.driver_link.DeviceLink`,
 which says why), so the watchdog does not wait for the executor. The executor thread handles
 ``force_command`` (forwarded to the board at once while armed), the services, the
@@ -21,8 +24,8 @@ import time
 from dataclasses import replace
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.logging import get_logger
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
@@ -37,6 +40,14 @@ from crane_control.driver_config import (
 )
 from crane_control.driver_core import GAP_ENDED, GAP_STARTED, DriverCore, Sample
 from crane_control.driver_diagnostics import ERROR, OK, WARN, Window, driver_report
+from crane_control.driver_lifecycle import (
+    ACTIVE,
+    BOARD_WAIT,
+    INACTIVE,
+    UNCONFIGURED,
+    calibration_problem,
+    service_refusal,
+)
 from crane_control.driver_link import DeviceLink, Outlets
 from crane_control.driver_transport import open_transport
 from crane_msgs_py.convert import JointStateWriter
@@ -57,22 +68,21 @@ SERVICES = {
 """``~/<name>`` (std_srvs/Trigger): what each does to the core; it answers (ok, message)."""
 
 
-class DriverNode(Node):
-    """The hardware driver. See the module docstring; parameters in ``docs/driver.md``."""
+class DriverNode(LifecycleNode):
+    """The hardware driver, a lifecycle node (:mod:`crane_control.driver_lifecycle` has the
+    state machine). See the module docstring; parameters in ``docs/driver.md``."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        self.link: DeviceLink | None = None  # None while parameters are being declared
+        self.link: DeviceLink | None = None  # None while unconfigured
+        self.finished = False  # the shutdown transition ends the process
+        self.transition_note = "none"  # why the last transition failed, for /diagnostics
         self.params = LiveParameters(self, self._validate, self._apply)
         self.params.declare_schema(SCHEMA)
         self.params.refuse_unknown_overrides()  # before the link to the board is opened
-        values = {p.name: self.params.get(p.name) for p in SCHEMA}
-        config = DriverConfig(**{n: values[n] for n in PARAMS_BY_NAME})  # type: ignore[arg-type]
-        reason = config.validate()
+        reason = self._config().validate()
         if reason:
             raise StartupError(reason)
-        core = DriverCore(config, time.monotonic())
-        transport = open_transport(values)
         self.diag_window = Window(time.monotonic())
         # Not the node's logger, so not published on /rosout: a command gap comes when the
         # middleware may hold every publish of this process back (a participant joining),
@@ -82,20 +92,15 @@ class DriverNode(Node):
         self._writer = JointStateWriter()
         pub = self.create_publisher(JointState, JOINT_STATES, CONTROL_QOS)
         diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
-        outlets = Outlets(
-            self._publish_samples, self._log, self.get_logger().error, self._stamp_ns
-        )
-        link = DeviceLink(core, transport, outlets)
         self.create_subscription(Float64, FORCE_COMMAND, self._on_force, CONTROL_QOS)
         for name, action in SERVICES.items():
-            self.create_service(Trigger, f"~/{name}", self._service(link, action))
+            self.create_service(Trigger, f"~/{name}", self._service(name, action))
         self.create_timer(1.0, self._publish_diagnostics)
 
-        link.reset_board()  # whatever a previous host left behind: 0 N, disarmed
         # The whole process, middleware threads included: the watchdog's clock starts when
         # the executor hands over a force_command, so a receive thread or an executor kept
         # waiting by other load would make a dead controller's last command look fresh.
-        priority = values["realtime_priority"]
+        priority = self.params.get("realtime_priority")
         granted, self.rt_status = request_fifo_for_process(priority)
         if priority and not granted:
             self.get_logger().warning(self.rt_status)
@@ -107,11 +112,115 @@ class DriverNode(Node):
         self.out = BackgroundPublisher("crane_driver_pub")  # inherits the scheduling
         self._publish_state = self.out.publisher(pub)
         self._publish_diag = self.out.publisher(diag_pub)
-        self.link = link
-        link.start()  # the device thread inherits the scheduling
-        self.get_logger().info(
-            f"driver on {transport.describe}: disarmed, sending 0 N; call ~/arm to drive"
+        if not self.params.get("autostart"):
+            self.get_logger().info(
+                "driver unconfigured: configure opens the link, activate arms "
+                "(ros2 lifecycle set /crane_driver configure)"
+            )
+        elif self.trigger_configure() is not TransitionCallbackReturn.SUCCESS:
+            self.out.stop()
+            raise StartupError(self.transition_note)
+
+    def _config(self) -> DriverConfig:
+        return DriverConfig(**{n: self.params.get(n) for n in PARAMS_BY_NAME})  # type: ignore[arg-type]
+
+    def lifecycle_state(self) -> str:
+        return self._state_machine.current_state[1]
+
+    # --- transitions ----------------------------------------------------------------------
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Open the link, 0 N + DISARM, wait for the board and check the calibration."""
+        return self._transition("configure", self._configure)
+
+    def _configure(self) -> str:
+        values = {p.name: self.params.get(p.name) for p in SCHEMA}
+        config = self._config()
+        reason = config.validate()
+        if reason:
+            return reason
+        try:
+            transport = open_transport(values)
+        except StartupError as e:
+            return str(e)
+        outlets = Outlets(
+            self._publish_samples, self._log, self.get_logger().error, self._stamp_ns
         )
+        link = DeviceLink(DriverCore(config, time.monotonic()), transport, outlets)
+        link.reset_board()  # whatever a previous host left behind: 0 N, disarmed
+        link.start()  # the device thread inherits the scheduling
+        deadline = time.monotonic() + BOARD_WAIT
+        while link.core.sample is None and time.monotonic() < deadline:
+            time.sleep(0.01)
+        with link.lock:
+            reason = calibration_problem(config, link.core.sample)
+        if reason:
+            link.shut_down("configure failed")
+            return reason
+        self.link = link
+        self.get_logger().info(
+            f"driver on {transport.describe}: inactive (joint_states, 0 N); activate to arm"
+        )
+        return ""
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Arm (the core's rules); refused, the node stays inactive."""
+        return self._transition("activate", lambda: self._act_or_reason(SERVICES["arm"]))
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Disarm: 0 N at once."""
+        return self._transition(
+            "deactivate", lambda: self._act_or_reason(lambda c, now: c.disarm("deactivated"))
+        )
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """0 N + DISARM, close the link."""
+        return self._transition("cleanup", lambda: self._close_link("cleanup") or "")
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """After an exception in a transition: 0 N + DISARM, link closed, unconfigured."""
+        self._close_link("error processing")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState | None = None):
+        """The shutdown transition (from any state), and the runtime's hook before the node
+        is destroyed (``state`` None, after SIGINT/SIGTERM): 0 N and DISARM, then stop."""
+        if state is None:
+            if self.lifecycle_state() in (UNCONFIGURED, INACTIVE, ACTIVE):
+                self.trigger_shutdown()  # calls this again with the state
+            self._close_link("driver shutting down")
+            self.out.stop()  # before the publishers it uses are destroyed
+            return None
+        self._close_link("shutdown")
+        self.finished = True
+        return TransitionCallbackReturn.SUCCESS
+
+    def _transition(self, name: str, step) -> TransitionCallbackReturn:
+        """Run one transition's ``step`` (returns "" or why it failed); an exception is an
+        ERROR, so rclpy goes through error processing (:meth:`on_error`)."""
+        try:
+            reason = step()
+        except Exception as e:
+            self.transition_note = f"{name}: {e!r}"
+            self.get_logger().error(f"{name} failed with an error: {e!r}; 0 N, DISARM")
+            return TransitionCallbackReturn.ERROR
+        if reason:
+            self.transition_note = f"{name} refused: {reason}"
+            self.get_logger().warning(self.transition_note)
+            return TransitionCallbackReturn.FAILURE
+        return TransitionCallbackReturn.SUCCESS
+
+    def _act_or_reason(self, action) -> str:
+        if self.link is None:
+            return "no link to the board"
+        ok, msg = self.link.act(action)
+        return "" if ok else msg
+
+    def _close_link(self, reason: str) -> None:
+        link, self.link = self.link, None
+        if link is not None:
+            link.shut_down(reason)
+            self.get_logger().info(f"{reason}: 0 N and DISARM sent, link closed")
 
     # --- parameters ---------------------------------------------------------------------
 
@@ -136,12 +245,17 @@ class DriverNode(Node):
     # --- executor callbacks and the device thread's outlets -----------------------------
 
     def _on_force(self, msg: Float64) -> None:
-        self.link.command(msg.data)
+        link = self.link
+        if link is not None:  # unconfigured: nobody to tell
+            link.command(msg.data)
 
-    @staticmethod
-    def _service(link: DeviceLink, action):
+    def _service(self, name: str, action):
         def handler(request, response):
-            response.success, response.message = link.act(action)
+            refusal = service_refusal(name, self.lifecycle_state())
+            if refusal or self.link is None:
+                response.success, response.message = False, refusal or "no link"
+            else:
+                response.success, response.message = self.link.act(action)
             return response
 
         return handler
@@ -158,8 +272,18 @@ class DriverNode(Node):
     def _publish_diagnostics(self) -> None:
         link = self.link
         now = time.monotonic()
+        if link is None:
+            self._publish_status(
+                OK,
+                f"{self.lifecycle_state()}: no link to the board",
+                "none",
+                {"lifecycle": self.lifecycle_state(), "last_transition": self.transition_note},
+            )
+            return
         with link.lock:
             extra = {
+                "lifecycle": self.lifecycle_state(),
+                "last_transition": self.transition_note,
                 "read_errors": link.read_errors,
                 "write_errors": link.write_errors,
                 "last_io_error": link.last_io_error or "none",
@@ -169,12 +293,15 @@ class DriverNode(Node):
             }
             report = driver_report(link.core, link.receiver.counters, self.diag_window, now, extra)
         self.diag_window = report.window
+        self._publish_status(report.level, report.message, link.transport.describe, report.values)
+
+    def _publish_status(self, level, message: str, hardware_id: str, values: dict) -> None:
         st = DiagnosticStatus(
-            level=_LEVELS[report.level],
+            level=_LEVELS[level],
             name=f"{self.get_name()}: testbed",
-            message=report.message,
-            hardware_id=link.transport.describe,
-            values=[KeyValue(key=k, value=str(v)) for k, v in report.values.items()],
+            message=message,
+            hardware_id=hardware_id,
+            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()],
         )
         arr = DiagnosticArray(status=[st])
         arr.header.stamp = self.get_clock().now().to_msg()
@@ -192,20 +319,9 @@ class DriverNode(Node):
             else:
                 log.info(e)
 
-    # --- life cycle ---------------------------------------------------------------------
-
-    def on_shutdown(self) -> None:
-        """Called by the runtime before the node is destroyed: 0 N and DISARM, then stop."""
-        if self.link is None:
-            return
-        self.link.shut_down("driver shutting down")
-        self.out.stop()  # before the publishers it uses are destroyed
-        self.get_logger().info("driver stopped: 0 N and DISARM sent")
-
     def destroy_node(self) -> None:
-        if self.link is not None:
-            self.link.stop()
-            self.out.stop()
+        self._close_link("driver destroyed")
+        self.out.stop()
         super().destroy_node()
 
 
