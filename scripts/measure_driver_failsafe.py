@@ -232,6 +232,8 @@ def main(argv: list[str]) -> int:
             "-p",
             "transport:=udp",
             "-p",
+            "autostart:=true",  # configured (inactive) at start; the operator activates
+            "-p",
             f"realtime_priority:={a.realtime_priority}",
             "-p",
             f"udp_port:={board.info['udp_port']}",
@@ -269,13 +271,13 @@ def main(argv: list[str]) -> int:
                     ctl = start_controller(kind if kill else "publisher", k, tmp)
                 op.call("disarm")  # a killed controller's gap would latch only later
                 op.call("reset")
-                ok = wait(lambda: op.call("arm")[0], 20.0)
+                ok = wait(lambda: op.arm()[0], 20.0)
                 moving = ok and wait(
                     lambda: abs(board.control("status")["applied_force"]) > 1.0, 5
                 )
                 if not moving:
                     failures[fault] += 1
-                    print(f"  {fault}: could not arm and move ({op.call('arm')[1]})")
+                    print(f"  {fault}: could not arm and move ({op.arm()[1]})")
                     # A fresh controller for the next attempt: once, a new process matched
                     # joint_states but never received a sample (its executor kept waiting).
                     os.killpg(ctl.pid, signal.SIGKILL)

@@ -14,6 +14,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, settings
 
 from crane_msgs_py.runtime.domain import HELD_ENV, TEST_DOMAINS, DomainError, claim_free_domain
 
@@ -34,6 +35,22 @@ os.environ.setdefault("PYTHONUNBUFFERED", "1")
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 from helpers import NodeProcess, executable
+
+# Property tests (test_properties_*.py): 2,000 cases per test and run, derandomised (the
+# same cases every run: a CI failure reproduces), no example database, no deadline (a
+# loaded VM pauses). HYPOTHESIS_PROFILE=explore draws new random cases (20,000 per test).
+settings.register_profile(
+    "ci",
+    max_examples=2000,
+    derandomize=True,
+    database=None,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
+settings.register_profile(
+    "explore", parent=settings.get_profile("ci"), max_examples=20000, derandomize=False
+)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 
 def pytest_configure(config: pytest.Config) -> None:

@@ -25,9 +25,10 @@ from pathlib import Path
 
 import pytest
 
-from helpers import NodeProcess, executable
 from crane_control.tools.lifecycle_client import LifecycleClient
 from crane_control.tools.lifecycle_client import arm as lifecycle_arm
+
+from helpers import NodeProcess, executable
 
 pytestmark = [pytest.mark.node, pytest.mark.timeout(90)]
 

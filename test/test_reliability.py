@@ -32,6 +32,8 @@ import pytest
 from crane_control.laws import APDSMCLaw
 from crane_control.loop import ControlLoop
 from crane_control.simulate import lockstep_stamp_ns, simulate
+from crane_control.tools.lifecycle_client import LifecycleClient
+from crane_control.tools.lifecycle_client import arm as lifecycle_arm
 from crane_msgs_py.runtime.childproc import die_with_parent
 from crane_sim.model import CraneParams, PlantState
 
@@ -642,6 +644,8 @@ def test_row17_a_signal_stops_the_driver_exit_0_and_the_board_applies_zero(
             "driver",
             *link,
             "-p",
+            "autostart:=true",
+            "-p",
             "command_timeout:=0.5",
             "-p",
             "device_timeout:=0.5",
@@ -650,8 +654,9 @@ def test_row17_a_signal_stops_the_driver_exit_0_and_the_board_applies_zero(
         w.force = 3.0  # a controller that keeps commanding 3 N to the end
         up(drv, lambda: len(w.states) > 100, "no joint_states from the driver")
         deadline = time.monotonic() + 20.0
+        lc = LifecycleClient(w.node)
         while True:
-            ok, why = w.call_trigger("/crane_driver/arm")
+            ok, why = lifecycle_arm(lc, lambda name: w.call_trigger(f"/crane_driver/{name}"))
             if ok or time.monotonic() > deadline:
                 break
             time.sleep(0.2)

@@ -134,6 +134,9 @@ class Operator:
 
         self._nan = Float64(data=math.nan)
         self.nan_pub = self.node.create_publisher(Float64, "force_command", CONTROL_QOS)
+        from crane_control.tools.lifecycle_client import LifecycleClient
+
+        self.lifecycle = LifecycleClient(self.node)
         self.ex = EventsExecutor()
         self.ex.add_node(self.node)
         self._spin = BackgroundSpin(self.ex)
@@ -149,6 +152,12 @@ class Operator:
         if not fut.done():
             return False, "no answer"
         return fut.result().success, fut.result().message
+
+    def arm(self) -> tuple[bool, str]:
+        """Arm through the driver's life cycle (activate, or ~/arm once active)."""
+        from crane_control.tools.lifecycle_client import arm
+
+        return arm(self.lifecycle, self.call)
 
     def publish_nan(self) -> None:
         self.nan_pub.publish(self._nan)
