@@ -22,7 +22,7 @@ from crane_msgs_py.controller_state import CONTROLLER_STATE_HEADER, check_labels
 from crane_msgs_py.state import JOINT_NAMES, state_from_arrays
 from crane_sim import testbed_protocol as wire
 from crane_sim.model import CraneParams, PlantState
-from crane_sim.testbed_link import LinkCounters, StreamDecoder, decode_datagram
+from crane_sim.testbed_link import LinkCounters, Receiver, StreamDecoder, decode_datagram
 
 pytestmark = pytest.mark.unit
 
@@ -147,6 +147,27 @@ def test_any_datagram_is_its_frame_or_one_counted_rejection(data):
     assert (f is None) == (c.rejected == 1)
     if f is not None:  # a datagram is delivered only as exactly one whole, checked frame
         assert wire.encode(wire.decode_payload(f)[0], f.seq) == data
+
+
+@settings(max_examples=500)
+@given(
+    start=st.integers(0, 2**16 - 1),
+    n=st.integers(1, 300),
+    fates=st.lists(st.tuples(st.integers(0, 3), st.integers(1, 400)), max_size=40),
+)
+def test_drops_duplicates_and_replays_from_any_depth_never_deliver_an_older_frame(start, n, fates):
+    """A datagram receiver fed the sender's frames with some dropped, doubled or followed by
+    an old one replayed delivers strictly newer frames only (sequence numbers wrap)."""
+    sent = [wire.encode(wire.DeviceState(k, 0, 0, 0.0, 0, 0), start + k) for k in range(n)]
+    fate = dict(enumerate(fates))
+    rx = Receiver(wire.DEVICE_TO_HOST, stream=False)
+    got = []
+    for k, data in enumerate(sent):
+        how, back = fate.get(k % 37, (0, 0)) if k % 5 == 0 else (0, 0)
+        feed = {0: [data], 1: [], 2: [data, data], 3: [data, sent[max(0, k - back)]]}[how]
+        for d in feed:
+            got += [r.msg.time_us for r in rx.feed(d)]
+    assert got == sorted(set(got))
 
 
 # --- the control loop ---------------------------------------------------------------------

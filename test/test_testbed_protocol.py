@@ -306,12 +306,27 @@ def test_late_or_duplicate_frames_are_discarded_never_delivered():
     assert t.counters.out_of_order == 3 and t.counters.dropped == 0
 
 
-def test_a_sender_restart_is_followed_and_counted():
+def test_a_sender_restart_is_followed_from_its_second_frame_and_counted():
     t = SequenceTracker()
     assert t.check(5000)
-    assert t.check(0)  # far behind: the board rebooted
-    assert t.check(1)
-    assert t.counters.seq_restarts == 1 and t.counters.out_of_order == 0
+    assert not t.check(0)  # far behind: a rebooted board, or an old datagram replayed
+    assert t.check(1)  # continued: the board rebooted
+    assert t.check(2)
+    assert t.counters.seq_restarts == 1 and t.counters.out_of_order == 1
+
+
+def test_a_single_replayed_old_frame_never_moves_the_receiver_back():
+    # Found by scripts/measure_link_mangling at 2 % mangled: a STATE datagram replayed from
+    # more than REORDER_WINDOW frames back was taken as a board restart, the driver's clock
+    # mapping and velocity filters restarted, and APD-SMC drove into the end switch.
+    t = SequenceTracker()
+    for s in range(1000, 1300):
+        assert t.check(s)
+    assert not t.check(1300 - 150)  # replayed
+    assert t.check(1300)
+    assert not t.check(1300 - 200) and not t.check(1300 - 100)  # two old ones in a row
+    assert t.check(1301)
+    assert t.counters.seq_restarts == 0 and t.counters.out_of_order == 3
 
 
 def test_receiver_delivers_only_in_order_frames_from_a_reordered_datagram_stream():

@@ -54,7 +54,7 @@ class LinkCounters:
     garbage_bytes: int = 0  # bytes skipped looking for sync
     dropped: int = 0  # sequence numbers skipped (frames lost on the way)
     out_of_order: int = 0  # late or duplicate frames (discarded)
-    seq_restarts: int = 0  # sender restarted its sequence (followed)
+    seq_restarts: int = 0  # sender restarted its sequence (followed from its 2nd frame)
 
     @property
     def rejected(self) -> int:
@@ -189,16 +189,27 @@ class SequenceTracker:
     a jump ahead (the numbers skipped are counted as ``dropped``). A frame up to
     :data:`REORDER_WINDOW` behind (a duplicate or a late datagram) returns False and is
     counted ``out_of_order``: a receiver must never go back to an older sample. A frame
-    further behind is taken as a restart of the sender (``seq_restarts``) and followed.
+    further behind may be a restart of the sender, or an old datagram replayed on a noisy
+    link: it is discarded too (``out_of_order``) and only remembered; the sender counts as
+    restarted (``seq_restarts``), and is followed, when the next frame continues it (its
+    number + 1). So a rebooted board loses its first frame, and a single replayed frame,
+    however old, never moves the receiver back (it reset the driver's clock mapping and
+    velocity filters, and an old DISARM or ARM was obeyed, before this rule).
     """
 
     def __init__(self, counters: LinkCounters | None = None) -> None:
         self.counters = counters if counters is not None else LinkCounters()
         self.last: int | None = None
+        self._restart_at: int | None = None  # a far-behind number waiting for its successor
 
     def check(self, seq: int) -> bool:
         c = self.counters
+        candidate, self._restart_at = self._restart_at, None
         if self.last is None:
+            self.last = seq
+            return True
+        if candidate is not None and seq == (candidate + 1) % SEQ_MODULO:
+            c.seq_restarts += 1
             self.last = seq
             return True
         ahead = (seq - self.last) % SEQ_MODULO
@@ -207,15 +218,14 @@ class SequenceTracker:
             self.last = seq
             return True
         behind = SEQ_MODULO - ahead if ahead else 0
-        if behind <= REORDER_WINDOW:
-            c.out_of_order += 1
-            return False
-        c.seq_restarts += 1
-        self.last = seq
-        return True
+        c.out_of_order += 1
+        if behind > REORDER_WINDOW:
+            self._restart_at = seq
+        return False
 
     def reset(self) -> None:
         self.last = None
+        self._restart_at = None
 
 
 class Received(NamedTuple):
