@@ -39,7 +39,7 @@ from crane_control.tools.failsafe import (
     print_report,
     read_pauses,
 )
-from crane_control.tools.failsafe_rig import Board, Operator
+from crane_control.tools.failsafe_rig import Board, Operator, wait
 from crane_msgs_py.runtime.childproc import die_with_parent
 from crane_msgs_py.runtime.domain import hold_domain_or_exit
 
@@ -159,15 +159,6 @@ def injecting():
         yield
     finally:
         os.sched_setscheduler(0, policy, param)
-
-
-def wait(pred, timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if pred():
-            return True
-        time.sleep(0.01)
-    return pred()
 
 
 def main(argv: list[str]) -> int:

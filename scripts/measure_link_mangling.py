@@ -28,7 +28,7 @@ from pathlib import Path
 
 from crane_control.driver_config import DriverConfig
 from crane_control.tools.checkout import INSTALL
-from crane_control.tools.failsafe_rig import Board, Operator
+from crane_control.tools.failsafe_rig import Board, Operator, wait
 from crane_control.tools.mangler import UdpMangler
 from crane_msgs_py.runtime.childproc import die_with_parent
 from crane_msgs_py.runtime.domain import hold_domain_or_exit
@@ -61,20 +61,11 @@ def stop(p: subprocess.Popen) -> None:
                 continue
 
 
-def wait(pred, timeout: float, step: float = 0.05) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if pred():
-            return True
-        time.sleep(step)
-    return bool(pred())
-
-
 def one_rate(rate: float, seed: int, a, op: Operator, tmp: Path) -> dict:
     d = tmp / f"rate-{rate:g}"
     d.mkdir()
     board = Board(d, a.realtime_priority, str(exe("crane_sim", "fake_testbed")))
-    mangler = UdpMangler(board.info["udp_port"], rate, seed).start()
+    mangler = UdpMangler(board.info["udp_port"], rate, seed, a.burst).start()
     link = ["-p", "transport:=udp", "-p", f"udp_port:={mangler.port}", "-p", "autostart:=true"]
     rt = ["-p", f"realtime_priority:={a.realtime_priority}"]
     drv = start([str(exe("crane_control", "driver")), "--ros-args", *link, *rt], d / "driver.log")
@@ -130,6 +121,9 @@ def main(argv: list[str]) -> int:
     )
     p.add_argument("--duration", type=float, default=25.0, help="longest run per rate [s] (25)")
     p.add_argument("--seed", type=int, default=1, help="the mangler's seed (1)")
+    p.add_argument(
+        "--burst", type=int, default=1, help="datagrams per mangling event (1; 100: outages)"
+    )
     p.add_argument("--realtime-priority", type=int, default=50, help="driver and board (50)")
     p.add_argument("--json", type=Path, help="write the results here")
     a = p.parse_args(argv)
@@ -137,11 +131,11 @@ def main(argv: list[str]) -> int:
         rates = [float(r) for r in a.rates.split(",")]
     except ValueError:
         p.error(f"--rates must be numbers separated by commas, got {a.rates!r}")
-    if not all(0.0 <= r <= 1.0 for r in rates) or a.duration <= 0:
-        p.error("every rate must be within [0, 1] and --duration > 0")
+    if not all(0.0 <= r <= 1.0 for r in rates) or a.duration <= 0 or a.burst < 1:
+        p.error("every rate must be within [0, 1], --duration > 0 and --burst >= 1")
     hold_domain_or_exit("scripts/measure_link_mangling")
     tmp = Path(tempfile.mkdtemp(prefix="mangling-"))
-    print(f"measure_link_mangling: rates {rates}, seed {a.seed}, logs in {tmp}; "
+    print(f"measure_link_mangling: rates {rates}, burst {a.burst}, seed {a.seed}, logs in {tmp}; "
           f"load average {os.getloadavg()[0]:.1f}", flush=True)  # fmt: skip
     op = Operator()
     results, bad = [], False

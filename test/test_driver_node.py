@@ -25,6 +25,7 @@ from pathlib import Path
 
 import pytest
 
+from crane_control.tools.failsafe_rig import wait as wait_for
 from crane_control.tools.lifecycle_client import LifecycleClient
 from crane_control.tools.lifecycle_client import arm as lifecycle_arm
 
@@ -211,15 +212,6 @@ class Harness:
             raise RuntimeError("the harness's spin thread did not stop; left as it is")
         self.executor.shutdown()
         self.node.destroy_node()
-
-
-def wait_for(predicate, timeout: float, step: float = 0.01) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(step)
-    return bool(predicate())
 
 
 class Rig:

@@ -18,6 +18,16 @@ from crane_control.tools.failsafe import RECORD_COLUMNS, RECORD_FIELDS
 from crane_msgs_py.runtime.childproc import die_with_parent
 
 
+def wait(pred, timeout: float, step: float = 0.01) -> bool:
+    """Poll ``pred`` every ``step`` seconds until it holds or ``timeout`` passes."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if pred():
+            return True
+        time.sleep(step)
+    return bool(pred())
+
+
 class Board:
     """``fake_testbed`` (the installed ``executable``) with its record in ``tmp``."""
 

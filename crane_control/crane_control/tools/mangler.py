@@ -12,8 +12,10 @@ datagram is mangled, each way alike, by one of :data:`KINDS` (drawn evenly):
   :data:`HISTORY` back) sent again;
 - ``inject``: forwarded, then random bytes (1-40) sent beside it.
 
-Seeded (``seed``): the same rate and seed draw the same fates in the same order. Counted per
-direction and kind in :attr:`UdpMangler.counts`. ``rate`` may change while it runs. No
+With ``burst`` > 1 a mangling event lasts that many datagrams of its direction (one kind,
+drawn once): a burst of drops is an outage of the link. Seeded (``seed``): the same rate,
+burst and seed draw the same fates in the same order. Counted per direction and kind (each
+datagram) in :attr:`UdpMangler.counts`. ``rate`` may change while it runs. No
 rclpy: a plain thread around two sockets on 127.0.0.1 (``docs/safety.md``, "A noisy link").
 """
 
@@ -36,10 +38,14 @@ class UdpMangler:
     """Forward between the host (the first address that sends to :attr:`port`) and the
     board at ``127.0.0.1:board_port``, mangling a fraction ``rate`` of the datagrams."""
 
-    def __init__(self, board_port: int, rate: float, seed: int = 1) -> None:
+    def __init__(self, board_port: int, rate: float, seed: int = 1, burst: int = 1) -> None:
         if not 0.0 <= rate <= 1.0:
             raise ValueError(f"rate must be within [0, 1], got {rate!r}")
+        if burst < 1:
+            raise ValueError(f"burst must be >= 1, got {burst!r}")
         self.rate = rate
+        self.burst = burst
+        self._left = {TO_BOARD: (0, ""), TO_HOST: (0, "")}  # datagrams left of a burst
         self._rng = random.Random(seed)
         self._host_side = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._host_side.bind(("127.0.0.1", 0))
@@ -87,8 +93,11 @@ class UdpMangler:
         rng, counts = self._rng, self.counts[direction]
         history = self._history[direction]
         sends = [data]
-        if rng.random() < self.rate:
-            kind = rng.choice(KINDS)
+        left, kind = self._left[direction]
+        if not left and rng.random() < self.rate:
+            left, kind = self.burst, rng.choice(KINDS)
+        if left:
+            self._left[direction] = (left - 1, kind)
             counts[kind] += 1
             if kind == "drop":
                 sends = []
