@@ -1,8 +1,7 @@
 """Property tests at the input boundaries (hypothesis, unit tier, 2,000 derandomised cases
 each: the profile is in conftest.py): joint_states -> state, the testbed link's decoders,
-the control loop, the CSV writer. Each property is one sentence of docs/testing.md's
-"Property tests" section; a case hypothesis found is kept below its property as an
-explicit regression test."""
+the control loop, the CSV writer (docs/testing.md, "Property tests"). The defect they found
+keeps its explicit regression test in test_testbed_protocol.py."""
 
 from __future__ import annotations
 

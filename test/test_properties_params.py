@@ -7,7 +7,7 @@ It goes through the pure layer the nodes call (``LiveParameters`` runs exactly t
 :func:`~crane_msgs_py.runtime.schema.check_values` on each value, then the node's validator
 on the request): the simulator's :func:`~crane_sim.settings.validate_settings`, the
 controller's :func:`~crane_control.controller_params.validate_set`, the logger's schema
-alone, the driver's connection check and :meth:`~crane_control.driver_core.DriverCore.check_update`.
+alone, the driver's connection check and ``DriverCore.check_update``.
 """
 
 from __future__ import annotations
