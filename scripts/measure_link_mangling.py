@@ -9,8 +9,8 @@ flips, truncation, replay, injection, each way alike, seeded) between it and ``d
 mangled, the outcome (the trolley's end position, or the fault and how long after
 activation), and what the board received: the largest |force| and the non-finite commands
 (counted by the emulator), against the driver's ``max_force``. Exit status 1 if the board
-ever received a non-finite command or one above ``max_force``, or a fault left the trolley
-moving; 2 for bad options.
+ever received a non-finite command or one above ``max_force``, or 3 s after a fault the
+board was still armed or applying a force; 2 for bad options.
 """
 
 from __future__ import annotations
@@ -94,8 +94,10 @@ def one_rate(rate: float, seed: int, a, op: Operator, tmp: Path) -> dict:
             out["outcome"] = "fault"
             out["fault"] = m.group(2)
             out["fault_after_ms"] = round((float(m.group(1)) - t_arm) * 1e3)
-            time.sleep(3.0)  # friction stops the unpowered trolley
-            out["x_dot_3s_after"] = board.control("status")["x_dot"]
+            time.sleep(3.0)  # 0 N: friction stops the trolley (a swinging payload drags it)
+            after = board.control("status")
+            out["x_dot_3s_after"] = after["x_dot"]
+            out["safe_3s_after"] = after["applied_force"] == 0.0 and not after["armed"]
         else:
             out["outcome"] = "ran"
         st = board.control("status")
@@ -145,13 +147,14 @@ def main(argv: list[str]) -> int:
             results.append(r)
             b = r["board"]
             unsafe = b["rejected_commands"] > 0 or b["max_abs_command"] > MAX_FORCE
-            moving = r.get("outcome") == "fault" and abs(r.get("x_dot_3s_after", 0.0)) > 0.01
-            bad |= unsafe or moving
+            not_safe = r.get("outcome") == "fault" and not r["safe_3s_after"]
+            bad |= unsafe or not_safe
             what = r["outcome"]
             if what == "fault":
                 what += (
                     f" {r['fault']} after {r['fault_after_ms']} ms "
-                    f"(x_dot 3 s later {r['x_dot_3s_after']:+.4f} m/s)"
+                    f"(3 s later: x_dot {r['x_dot_3s_after']:+.4f} m/s, "
+                    f"{'0 N, disarmed' if r['safe_3s_after'] else 'NOT SAFE'})"
                 )
             if "x" in r:
                 what += f", x = {r['x']:.3f} m"

@@ -55,7 +55,7 @@ def test_bad_parameters_are_rejected_with_a_reason(values, reason):
 def test_the_nodes_schema_is_the_read_only_link_then_the_cores_tunables():
     assert SCHEMA == (*CONNECTION, *DRIVER_PARAMS)
     assert all(isinstance(p, Param) for p in SCHEMA)
-    assert parameter_names() == {p.name for p in SCHEMA} and len(SCHEMA) == 23
+    assert parameter_names() == {p.name for p in SCHEMA} and len(SCHEMA) == 24
     assert all(p.read_only for p in CONNECTION)
     assert not any(p.read_only for p in DRIVER_PARAMS)  # live; calibration only while disarmed
     assert CALIBRATION_PARAMS < {p.name for p in DRIVER_PARAMS}
