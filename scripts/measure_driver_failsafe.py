@@ -39,7 +39,7 @@ from crane_control.tools.failsafe import (
     print_report,
     read_pauses,
 )
-from crane_control.tools.failsafe_rig import Board, Operator
+from crane_control.tools.failsafe_rig import Board, Operator, wait
 from crane_msgs_py.runtime.childproc import die_with_parent
 from crane_msgs_py.runtime.domain import hold_domain_or_exit
 
@@ -161,15 +161,6 @@ def injecting():
         os.sched_setscheduler(0, policy, param)
 
 
-def wait(pred, timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if pred():
-            return True
-        time.sleep(0.01)
-    return pred()
-
-
 def main(argv: list[str]) -> int:
     p = argparse.ArgumentParser(prog="scripts/measure_driver_failsafe", description=__doc__)
     p.add_argument("--trials", type=int, default=8, help="trials per fault (8)")
@@ -232,6 +223,8 @@ def main(argv: list[str]) -> int:
             "-p",
             "transport:=udp",
             "-p",
+            "autostart:=true",  # configured (inactive) at start; the operator activates
+            "-p",
             f"realtime_priority:={a.realtime_priority}",
             "-p",
             f"udp_port:={board.info['udp_port']}",
@@ -269,13 +262,13 @@ def main(argv: list[str]) -> int:
                     ctl = start_controller(kind if kill else "publisher", k, tmp)
                 op.call("disarm")  # a killed controller's gap would latch only later
                 op.call("reset")
-                ok = wait(lambda: op.call("arm")[0], 20.0)
+                ok = wait(lambda: op.arm()[0], 20.0)
                 moving = ok and wait(
                     lambda: abs(board.control("status")["applied_force"]) > 1.0, 5
                 )
                 if not moving:
                     failures[fault] += 1
-                    print(f"  {fault}: could not arm and move ({op.call('arm')[1]})")
+                    print(f"  {fault}: could not arm and move ({op.arm()[1]})")
                     # A fresh controller for the next attempt: once, a new process matched
                     # joint_states but never received a sample (its executor kept waiting).
                     os.killpg(ctl.pid, signal.SIGKILL)

@@ -18,6 +18,16 @@ from crane_control.tools.failsafe import RECORD_COLUMNS, RECORD_FIELDS
 from crane_msgs_py.runtime.childproc import die_with_parent
 
 
+def wait(pred, timeout: float, step: float = 0.01) -> bool:
+    """Poll ``pred`` every ``step`` seconds until it holds or ``timeout`` passes."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if pred():
+            return True
+        time.sleep(step)
+    return bool(pred())
+
+
 class Board:
     """``fake_testbed`` (the installed ``executable``) with its record in ``tmp``."""
 
@@ -134,6 +144,9 @@ class Operator:
 
         self._nan = Float64(data=math.nan)
         self.nan_pub = self.node.create_publisher(Float64, "force_command", CONTROL_QOS)
+        from crane_control.tools.lifecycle_client import LifecycleClient
+
+        self.lifecycle = LifecycleClient(self.node)
         self.ex = EventsExecutor()
         self.ex.add_node(self.node)
         self._spin = BackgroundSpin(self.ex)
@@ -149,6 +162,12 @@ class Operator:
         if not fut.done():
             return False, "no answer"
         return fut.result().success, fut.result().message
+
+    def arm(self) -> tuple[bool, str]:
+        """Arm through the driver's life cycle (activate, or ~/arm once active)."""
+        from crane_control.tools.lifecycle_client import arm
+
+        return arm(self.lifecycle, self.call)
 
     def publish_nan(self) -> None:
         self.nan_pub.publish(self._nan)
