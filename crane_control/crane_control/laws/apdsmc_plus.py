@@ -9,6 +9,7 @@ import math
 from typing import NamedTuple
 
 from crane_control.laws.apdsmc import APDSMCLaw, _project, clip3, estimate_step
+from crane_control.laws.apdsmc import constants as apdsmc_constants
 from crane_control.laws.base import GainSpec
 from crane_control.laws.common import CachedLaw
 from crane_sim.model import friction_rx
@@ -29,27 +30,12 @@ class APDSMCPlusRecord(NamedTuple):
 
 
 def constants(gains, plant) -> tuple:
-    """(k_p, k_d, k_s, gamma, alpha, 1/sigma_1..3, limits 1..3, epsilon, use_sign, l/g,
-    1/g, k_i, k_v, friction_ff f0rx, friction_ff k_rx)."""
-    sig = gains["sigma"]
-    lim1, lim2, lim3 = gains["p_hat_limit"]
+    """APD-SMC's constants (:func:`crane_control.laws.apdsmc.constants`: k_p, k_d, k_s,
+    gamma, alpha, 1/sigma_1..3, limits 1..3, epsilon, use_sign, l/g, 1/g), then k_i, k_v,
+    integral_band, lambda_ff and the friction fed forward (f0rx, k_rx)."""
     ff = gains["friction_ff"]
     return (
-        gains["k_p"],
-        gains["k_d"],
-        gains["k_s"],
-        gains["gamma"],
-        gains["alpha"],
-        1.0 / sig[0],
-        1.0 / sig[1],
-        1.0 / sig[2],
-        lim1,
-        lim2,
-        lim3,
-        plant.friction_epsilon,
-        bool(gains["use_sign"]),
-        plant.cable_length / plant.gravity,
-        1.0 / plant.gravity,
+        *apdsmc_constants(gains, plant),
         gains["k_i"],
         gains["k_v"],
         gains["integral_band"],

@@ -73,7 +73,10 @@ def figure(data: dict, dotted: str) -> float:
         if not isinstance(v, dict) or k not in v:
             return math.nan
         v = v[k]
-    return float(v)  # type: ignore[arg-type]
+    try:
+        return float(v)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        return math.nan
 
 
 def evaluate_goals(data: dict) -> list[dict]:

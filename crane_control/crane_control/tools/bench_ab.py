@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 import statistics
 
+from crane_control.tools.bench import figure
+
 VARIANTS: dict[str, dict[str, list[str]]] = {
     "base": {},
     "batch10": {"controller": ["-p", "record_batch:=10"]},
@@ -46,18 +48,6 @@ def check_variants(names: list[str]) -> str:
     return ""
 
 
-def _get(run: dict, dotted: str) -> float:
-    v: object = run
-    for part in dotted.split("."):
-        if not isinstance(v, dict) or part not in v:
-            return math.nan
-        v = v[part]
-    try:
-        return float(v)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        return math.nan
-
-
 def _cell(values: list[float], nd: int) -> str:
     vals = [v for v in values if not math.isnan(v)]
     if not vals:
@@ -77,7 +67,7 @@ def ab_table(runs: dict[str, list[dict]]) -> str:
         "|---|" + "---:|" * len(names),
     ]
     for key, title, nd in FIGURES:
-        cells = [_cell([_get(r, key) for r in runs[v]], nd) for v in names]
+        cells = [_cell([figure(r, key) for r in runs[v]], nd) for v in names]
         if any(cells):
             lines.append(f"| {title} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
