@@ -20,6 +20,7 @@ from pathlib import Path
 
 import pytest
 
+from crane_control.laws import LAWS
 from crane_msgs_py.runtime.domain import HELD_ENV
 
 from helpers import ROOT
@@ -177,7 +178,8 @@ def test_the_page_adds_a_law_that_runs_in_every_tool(tmp_path):
     # the controller node started with the law and the gain set on its command line
     assert "law 'mylaw'" in node, node[-2000:]
     # the batch runner (compiled), the law id and the declared parameters
-    assert batch.count("max swing") == 3 and "law_id 5" in batch, batch[-2000:]
+    # appended to the registry: its id is the number of laws before it
+    assert batch.count("max swing") == 3 and f"law_id {len(LAWS)}" in batch, batch[-2000:]
     for gain in ("k_p", "k_d", "k_omega", "transfer_tau"):
         assert f"mylaw.{gain} True" in batch, batch
     finals = [float(v) for v in re.findall(r"x\(10 s\) = ([-\d.]+) m", batch)]
