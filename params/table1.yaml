@@ -41,8 +41,8 @@ crane_controller:
       gamma: 8.0         # [m/(rad s)]
       alpha: 10.0        # [m/rad]
       sigma: [20.0, 20.0, 20.0]
-      k_i: 45.0          # [N/(m s)] integral of int(s), within integral_band
-      integral_band: 0.01  # [m]
-      k_v: 27.0          # [N s/m]  trolley damping
-      friction_ff: 0.61  # [1]      fraction of the nominal friction fed forward
-      lambda_ff: 3.1     # [1/s]    ... at x_dot - lambda_ff int(s)
+      k_i: 38.0          # [N/(m s)] integral of int(s), within integral_band
+      integral_band: 0.0022  # [m]
+      k_v: 23.5          # [N s/m]  trolley damping
+      friction_ff: 0.51  # [1]      fraction of the nominal friction fed forward
+      lambda_ff: 2.3     # [1/s]    ... at x_dot - lambda_ff int(s)

@@ -52,13 +52,7 @@ def test_apdsmc_plus_settles_within_6_s_where_apdsmc_takes_14(case, friction):
 @pytest.mark.parametrize("friction", FRICTION)
 @pytest.mark.parametrize("case", list(CASES))
 def test_apdsmc_plus_ends_within_2_mm_of_the_target_in_every_case(case, friction):
-    err = abs(metrics("apdsmc_plus", case, friction)["final_error_m"])
-    if (case, friction) == ("wind", 0.7):
-        # Not met by 0.05 mm: a third less friction compensation than the plant needs
-        # leaves the return after the 1 s push still creeping at 20 s (docs/laws.md).
-        assert err <= 0.0025
-    else:
-        assert err <= 0.002
+    assert abs(metrics("apdsmc_plus", case, friction)["final_error_m"]) <= 0.002
     if case in ("disturbance", "wind") and friction == 1.0:
         assert abs(metrics("apdsmc", case)["final_error_m"]) > 0.03  # APD-SMC's offset
 

@@ -122,11 +122,11 @@ class APDSMCPlusLaw(CachedLaw):
             _shared(n)
             for n in ("k_p", "k_d", "k_s", "gamma", "alpha", "sigma", "p_hat_limit", "use_sign")
         ),
-        GainSpec("k_i", 45.0, "N/(m s)", "gain on the integral of int(s)", 0.0, 1e4),
-        GainSpec("k_v", 27.0, "N s/m", "trolley damping -k_v x_dot", 0.0, 1e4),
+        GainSpec("k_i", 38.0, "N/(m s)", "gain on the integral of int(s)", 0.0, 1e4),
+        GainSpec("k_v", 23.5, "N s/m", "trolley damping -k_v x_dot", 0.0, 1e4),
         GainSpec(
             "integral_band",
-            0.01,
+            0.0022,
             "m",
             "the integral of int(s) runs only while |int(s)| < integral_band",
             0.0,
@@ -134,7 +134,7 @@ class APDSMCPlusLaw(CachedLaw):
         ),
         GainSpec(
             "friction_ff",
-            0.61,
+            0.51,
             "1",
             "fraction of the nominal friction f_rx(x_dot) of eq. (3) fed forward",
             0.0,
@@ -145,7 +145,7 @@ class APDSMCPlusLaw(CachedLaw):
         *GAINS,
         GainSpec(
             "lambda_ff",
-            3.1,
+            2.3,
             "1/s",
             "the friction fed forward is that of x_dot - lambda_ff int(s)",
             0.0,
