@@ -38,7 +38,8 @@ from helpers import NodeProcess, executable
 
 # Property tests (test_properties_*.py): 2,000 cases per test and run, derandomised (the
 # same cases every run: a CI failure reproduces), no example database, no deadline (a
-# loaded VM pauses). HYPOTHESIS_PROFILE=explore draws new random cases (20,000 per test).
+# loaded VM pauses). HYPOTHESIS_PROFILE=explore draws new random cases (20,000 per test),
+# HYPOTHESIS_PROFILE=quick (what scripts/test --quick sets) 200.
 settings.register_profile(
     "ci",
     max_examples=2000,
@@ -50,6 +51,9 @@ settings.register_profile(
 settings.register_profile(
     "explore", parent=settings.get_profile("ci"), max_examples=20000, derandomize=False
 )
+# scripts/test --quick: the same derandomised cases, the first 200 of each (a quick look;
+# the full run, which CI runs, keeps 2,000).
+settings.register_profile("quick", parent=settings.get_profile("ci"), max_examples=200)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 
