@@ -21,6 +21,7 @@ from hypothesis import strategies as st
 from crane_control import controller_params as ctl
 from crane_control import driver_config as drv
 from crane_control.csvlog import settings as logger
+from crane_control.dashboard import settings as dashboard
 from crane_control.driver_core import DriverCore
 from crane_control.laws import LAWS
 from crane_msgs_py.runtime.schema import Param, by_name, check_values
@@ -53,6 +54,7 @@ NODES = {
     ),
     "crane_logger": (logger.SCHEMA, lambda p, cur: "", lambda v: ""),
     "crane_driver": (drv.SCHEMA, _driver_validate, _driver_whole),
+    "crane_dashboard": (dashboard.SCHEMA, lambda p, cur: "", lambda v: ""),
 }
 
 JUNK = st.one_of(
