@@ -54,7 +54,7 @@ from crane_msgs_py.convert import JointStateWriter
 from crane_msgs_py.qos import CONTROL_QOS, DIAGNOSTICS_QOS
 from crane_msgs_py.runtime.executor import BackgroundPublisher, StartupError, main_for
 from crane_msgs_py.runtime.params import LiveParameters
-from crane_msgs_py.runtime.realtime import request_fifo_for_process
+from crane_msgs_py.runtime.realtime import ProcessScheduling
 from crane_msgs_py.topics import DIAGNOSTICS, FORCE_COMMAND, JOINT_STATES
 
 _LEVELS = {OK: DiagnosticStatus.OK, WARN: DiagnosticStatus.WARN, ERROR: DiagnosticStatus.ERROR}
@@ -100,12 +100,8 @@ class DriverNode(LifecycleNode):
         # The whole process, middleware threads included: the watchdog's clock starts when
         # the executor hands over a force_command, so a receive thread or an executor kept
         # waiting by other load would make a dead controller's last command look fresh.
-        priority = self.params.get("realtime_priority")
-        granted, self.rt_status = request_fifo_for_process(priority)
-        if priority and not granted:
-            self.get_logger().warning(self.rt_status)
-        elif granted:
-            self.get_logger().info(self.rt_status)
+        self.scheduling = ProcessScheduling()
+        self.scheduling.apply(self.params.get("realtime_priority"), self.get_logger())
         # joint_states and /diagnostics leave from a thread of their own with the GIL
         # released: a publish that the middleware blocks (a new participant joining can
         # hold it for 333 ms) must not stop the device thread, which also needs the GIL.
@@ -289,7 +285,7 @@ class DriverNode(LifecycleNode):
                 "last_io_error": link.last_io_error or "none",
                 "publish_dropped": self.out.dropped,
                 "publish_errors": self.out.errors,
-                "scheduling": self.rt_status,
+                "scheduling": self.scheduling.status,
             }
             report = driver_report(link.core, link.receiver.counters, self.diag_window, now, extra)
         self.diag_window = report.window
