@@ -182,6 +182,13 @@ def params_args(files: list[str]) -> list[str]:
     return out
 
 
+def lockstep_priority(a: argparse.Namespace, node: str = "") -> list[str]:
+    """``realtime_priority:=0`` in lock-step (``node:``-qualified for the bringup): the
+    simulator waits for every answer, so no deadline can be missed and SCHED_FIFO would
+    only take the cores from everything else on the machine (docs/decisions.md)."""
+    return ["-p", f"{node}realtime_priority:=0"] if a.lockstep else []
+
+
 def param_files(a: argparse.Namespace) -> tuple[list[str], list[str], list[str]]:
     """The testbed's, the case's and the user's parameter files."""
     common = [str(PARAMS / TESTBED_FILE)]
@@ -226,6 +233,7 @@ def run_nodes(
                 *params_args([*common, str(PARAMS / GAINS_FILE), *user]),
                 "-p",
                 f"law:={a.law}",
+                *lockstep_priority(a),
             ],
             node_logs / "controller.log",
         )
@@ -251,6 +259,7 @@ def run_nodes(
                 "--ros-args",
                 *params_args([*common, *case, *user]),
                 *sim_extra,
+                *lockstep_priority(a),
             ],
             node_logs / "sim.log",
         )
@@ -314,6 +323,8 @@ def run_in_process(
             f"crane_sim:lockstep_steps:={steps + 50}",
             "-p",
             "crane_sim:lockstep_min_subscribers:=2",
+            *lockstep_priority(a, "crane_sim:"),
+            *lockstep_priority(a, "crane_controller:"),
         ]
     else:
         argv += ["-p", "crane_sim:start_min_subscribers:=2"]

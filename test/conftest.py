@@ -118,13 +118,23 @@ _ROS_FIXTURES = ("start_node", "ros_context")
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """Give every unmarked test the unit tier; a test marked with two tiers is an error."""
+    """Give every unmarked test the unit tier; a test marked with two tiers is an error.
+
+    Then order the files by their heaviest tier (system, node, unit), each file's tests
+    together and in their own order: the xdist workers of ``scripts/test`` take a file at
+    a time in this order, so the long node and system files start first and the many
+    short unit files fill the end (a shorter run than the alphabetical order)."""
+    rank: dict[Path, int] = {}
     for item in items:
         tiers = [t for t in TIERS if item.get_closest_marker(t) is not None]
         if len(tiers) > 1:
             raise pytest.UsageError(f"{item.nodeid}: marked with tiers {tiers}; choose one")
         if not tiers:
             item.add_marker(pytest.mark.unit)
+            tiers = ["unit"]
+        f = item.path
+        rank[f] = min(rank.get(f, len(TIERS)), len(TIERS) - 1 - TIERS.index(tiers[0]))
+    items.sort(key=lambda item: rank[item.path])  # stable: a file's own order is kept
 
 
 def pytest_runtest_setup(item: pytest.Item) -> None:

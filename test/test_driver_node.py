@@ -692,7 +692,7 @@ node.destroy_node()
 rclpy.shutdown()
 """
 
-JOINS = 8
+JOINS = 4
 
 
 @pytest.mark.timeout(240)

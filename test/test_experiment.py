@@ -75,12 +75,14 @@ def child_running(parent: int, name: str) -> int | None:
     return None
 
 
-def wait_for(predicate, timeout: float, what: str, proc: subprocess.Popen) -> None:
+def wait_for(
+    predicate, timeout: float, what: str, proc: subprocess.Popen, poll: float = 0.2
+) -> None:
     deadline = time.monotonic() + timeout
     while not predicate():
         assert proc.poll() is None, f"the experiment ended before {what}"
         assert time.monotonic() < deadline, f"no {what} within {timeout:.0f} s"
-        time.sleep(0.2)
+        time.sleep(poll)
 
 
 def rows_in(path) -> int:
@@ -347,11 +349,12 @@ def test_a_law_switch_mid_run_is_reported_over_the_whole_run(tmp_path):
     out = tmp_path / "run"
     log_path = tmp_path / "experiment.out"
     with open(log_path, "wb") as log:
-        p = start_experiment("--lockstep", "--duration", "5", "--out", str(out), log=log)
+        p = start_experiment("--lockstep", "--duration", "8", "--out", str(out), log=log)
         ctx = Context()
         sim = None
         try:
-            wait_for(lambda: rows_in(out / "log.csv") >= 1000, 120, "1000 logged rows", p)
+            # polled often: the steps after the first 1000 take about 3 s
+            wait_for(lambda: rows_in(out / "log.csv") >= 1000, 120, "1000 logged rows", p, 0.02)
             # Lock-step waits for every step of the simulator: stopped, it holds the run at
             # this point while the switcher finds the controller (discovery can take
             # seconds on a loaded machine), so the switch lands mid-run.
@@ -381,7 +384,7 @@ def test_a_law_switch_mid_run_is_reported_over_the_whole_run(tmp_path):
     text = log_path.read_text(errors="replace")
     assert rc == 0, text
     a, b = pd.read_csv(out / "log.csv"), pd.read_csv(out / "log.part2.csv")
-    assert len(a) + len(b) == 5000 and len(b) > 0
-    assert "5000 control steps logged over 4.999 s (2 parts: log.csv, log.part2.csv)" in text
+    assert len(a) + len(b) == 8000 and len(b) > 0
+    assert "8000 control steps logged over 7.999 s (2 parts: log.csv, log.part2.csv)" in text
     m = json.loads((out / "metrics.json").read_text())
     assert m["final_error_m"] == pytest.approx(b["x_m"].iloc[-1] - b["target_m"].iloc[-1])

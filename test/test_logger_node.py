@@ -79,6 +79,10 @@ class Feeder:
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             if self.records.get_subscription_count() and self.samples.get_subscription_count():
+                # That is the publishers' side of the match; the logger's readers may match
+                # a moment later (a volatile reader misses what came before): a loaded
+                # machine lost samples 300-302 of a run so (scripts/experiment waits too)
+                time.sleep(0.5)
                 return
             assert proc.alive(), f"logger exited early:\n{proc.output()}"
             time.sleep(0.02)

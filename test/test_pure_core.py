@@ -5,8 +5,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
 PURE_MODULES = [
     "crane_msgs_py",
     "crane_msgs_py.runtime.domain",
@@ -85,15 +83,25 @@ PURE_MODULES = [
 FORBIDDEN = ("rclpy", "sensor_msgs", "std_msgs", "rcl_interfaces", "diagnostic_msgs")
 
 
-@pytest.mark.parametrize("module", PURE_MODULES)
-def test_pure_module_imports_no_ros(module):
+def test_pure_modules_import_no_ros():
+    # One interpreter imports them in turn and names, for each ROS module that appears,
+    # the pure module whose import brought it in (one process instead of one per module:
+    # an interpreter start costs ~0.4 s).
     code = (
-        f"import sys, importlib; importlib.import_module({module!r}); "
-        f"bad = [m for m in sys.modules if m.split('.')[0] in {FORBIDDEN!r}]; "
-        "print(','.join(bad)); sys.exit(1 if bad else 0)"
+        "import sys, importlib\n"
+        f"forbidden = {FORBIDDEN!r}\n"
+        "bad = []\n"
+        "for mod in sys.argv[1:]:\n"
+        "    before = set(sys.modules)\n"
+        "    importlib.import_module(mod)\n"
+        "    new = sorted(m for m in set(sys.modules) - before if m.split('.')[0] in forbidden)\n"
+        "    if new:\n"
+        "        bad.append(f'{mod} pulls in {new[0]}')\n"
+        "print('; '.join(bad))\n"
+        "sys.exit(1 if bad else 0)\n"
     )
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert r.returncode == 0, f"{module} pulls in {r.stdout.strip()} {r.stderr[-500:]}"
+    r = subprocess.run([sys.executable, "-c", code, *PURE_MODULES], capture_output=True, text=True)
+    assert r.returncode == 0, f"{r.stdout.strip()} {r.stderr[-500:]}"
 
 
 PLAIN_PATH = [
@@ -104,15 +112,18 @@ PLAIN_PATH = [
 ]
 
 
-@pytest.mark.parametrize("module", PLAIN_PATH)
-def test_the_plain_path_never_loads_numba(module):
+def test_the_plain_path_never_loads_numba():
     """The nodes run the laws and the model as plain Python: numba (and its start-up cost)
     is loaded only by the compiled path."""
     code = (
-        f"import sys, importlib; importlib.import_module({module!r}); "
-        "sys.exit(1 if 'numba' in sys.modules else 0)"
+        "import sys, importlib\n"
+        "for mod in sys.argv[1:]:\n"
+        "    importlib.import_module(mod)\n"
+        "    if 'numba' in sys.modules:\n"
+        "        sys.exit(mod + ' loads numba')\n"
     )
-    assert subprocess.run([sys.executable, "-c", code]).returncode == 0
+    r = subprocess.run([sys.executable, "-c", code, *PLAIN_PATH], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-500:]
 
 
 def test_the_friction_of_eq_3_is_written_once_in_production_code():

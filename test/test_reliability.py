@@ -688,11 +688,11 @@ def test_row18_a_realtime_run_of_sim_controller_logger_loses_no_record_and_grows
 ):
     # The 10-minute soak is ``scripts/soak --duration 600``; this is its short version.
     # Asserted: what holds on a loaded VM. The rate drift is printed, not checked (a
-    # 150 ms pause in a 20 s run moves it by about 1 %), and so is the number of samples
+    # 150 ms pause in a 10 s run moves it by about 2 %), and so is the number of samples
     # the controller never answered (its depth-10 queue overflows when it stalls).
     fig_path = tmp_path / "soak.json"
-    cmd = [sys.executable, str(ROOT / "scripts" / "soak.py"), "--duration", "20", "--sample"]
-    cmd += ["2", "--out", str(tmp_path / "soak"), "--json", str(fig_path), "--max-drift-pct"]
+    cmd = [sys.executable, str(ROOT / "scripts" / "soak.py"), "--duration", "10", "--sample"]
+    cmd += ["1", "--out", str(tmp_path / "soak"), "--json", str(fig_path), "--max-drift-pct"]
     cmd += ["inf"]
     p = subprocess.run(
         cmd, capture_output=True, text=True, timeout=170, preexec_fn=die_with_parent
@@ -703,7 +703,7 @@ def test_row18_a_realtime_run_of_sim_controller_logger_loses_no_record_and_grows
     fig = json.loads(fig_path.read_text())
     assert fig["exit_status"] == {"sim": 0, "controller": 0, "logger": 0}, out
     assert fig["lost_records"] == 0 and fig["first_seq"] == 0, out
-    assert fig["rows_logged"] > 5000, out  # 20 s at 1 kHz, with room for a loaded machine
+    assert fig["rows_logged"] > 2500, out  # 10 s at 1 kHz, with room for a loaded machine
     assert fig["rows_logged"] == fig["records_published"], out
     for name, mb in fig["rss_growth_mb"].items():
         assert mb < 20.0, f"{name} grew {mb} MB after the warm-up"

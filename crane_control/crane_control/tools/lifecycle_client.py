@@ -13,6 +13,20 @@ from collections.abc import Callable
 DRIVER = "/crane_driver"
 
 
+TARGET_STATE = {
+    "configure": "inactive",
+    "activate": "active",
+    "deactivate": "inactive",
+    "cleanup": "unconfigured",
+    "shutdown": "finalized",
+}
+"""Where each transition ends when it succeeds."""
+
+ATTEMPT_S = 2.0
+"""How long one request waits for its response before it is asked again [s]: a response can
+be lost when the server's reply writer has not yet matched a newly discovered client."""
+
+
 class LifecycleClient:
     """``get_state()`` and ``change(label)`` for one lifecycle node."""
 
@@ -24,27 +38,52 @@ class LifecycleClient:
         self._change = node.create_client(ChangeState, f"{target}/change_state")
         self.timeout = timeout
 
-    def _call(self, client, request):
-        if not client.wait_for_service(timeout_sec=self.timeout):
+    def _call(self, client, request, deadline: float):
+        """The response, or None when none came within one attempt (or by ``deadline``)."""
+        left = deadline - time.monotonic()
+        if not client.wait_for_service(timeout_sec=max(left, 0.0)):
             raise TimeoutError(f"{client.srv_name} not available")
         fut = client.call_async(request)
-        deadline = time.monotonic() + self.timeout
-        while not fut.done() and time.monotonic() < deadline:
+        end = min(deadline, time.monotonic() + ATTEMPT_S)
+        while not fut.done() and time.monotonic() < end:
             time.sleep(0.005)
         if not fut.done():
-            raise TimeoutError(f"{client.srv_name} did not answer")
+            client.remove_pending_request(fut)
+            return None
         return fut.result()
 
     def get_state(self) -> str:
-        """The node's state label: ``unconfigured``, ``inactive``, ``active``, ``finalized``."""
-        return self._call(self._get, self._GetState.Request()).current_state.label
+        """The node's state label: ``unconfigured``, ``inactive``, ``active``, ``finalized``
+        (asked again while no response comes, up to ``timeout``)."""
+        deadline = time.monotonic() + self.timeout
+        while True:
+            got = self._call(self._get, self._GetState.Request(), deadline)
+            if got is not None:
+                return got.current_state.label
+            if time.monotonic() >= deadline:
+                raise TimeoutError(f"{self._get.srv_name} did not answer")
 
     def change(self, label: str) -> bool:
         """Request the transition ``label`` (``configure``, ``activate``, ``deactivate``,
-        ``cleanup``, ``shutdown``); True if it succeeded."""
-        req = self._ChangeState.Request()
-        req.transition.label = label
-        return bool(self._call(self._change, req).success)
+        ``cleanup``, ``shutdown``); True if it succeeded. A request whose response is lost
+        is not simply sent again (a transition is not idempotent): the node's state says
+        whether it happened, and only if it did not is it asked again."""
+        deadline = time.monotonic() + self.timeout
+        before = None
+        while True:
+            req = self._ChangeState.Request()
+            req.transition.label = label
+            got = self._call(self._change, req, deadline)
+            if got is not None:
+                return bool(got.success)
+            if time.monotonic() >= deadline:
+                raise TimeoutError(f"{self._change.srv_name} did not answer")
+            now = self.get_state()
+            if now == TARGET_STATE.get(label):
+                return True
+            if before is not None and now != before:
+                return False  # it moved elsewhere (an error transition): refused
+            before = now
 
 
 def arm(lc: LifecycleClient, trigger: Callable[[str], tuple[bool, str]]) -> tuple[bool, str]:
