@@ -8,6 +8,7 @@ for every child process (they inherit os.environ).
 from __future__ import annotations
 
 import faulthandler
+import json
 import os
 import sys
 from collections.abc import Callable, Iterator
@@ -88,6 +89,10 @@ _exit_status: list[int] = []
 
 def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
     _exit_status.append(int(exitstatus))
+    worker = hasattr(session.config, "workerinput")  # the xdist controller sees every file
+    if os.environ.get("CRANE_TEST_DURATIONS") == "write" and not worker and _file_seconds:
+        ordered = dict(sorted(_file_seconds.items(), key=lambda kv: -kv[1]))
+        DURATIONS.write_text(json.dumps({k: round(v, 1) for k, v in ordered.items()}, indent=1))
 
 
 @pytest.hookimpl(trylast=True)
@@ -117,14 +122,20 @@ unit tier."""
 _ROS_FIXTURES = ("start_node", "ros_context")
 
 
+DURATIONS = Path(__file__).with_name("durations.json")
+"""Seconds per test file of a whole run (``CRANE_TEST_DURATIONS=write scripts/test``
+rewrites it); only the order of the files comes from it."""
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """Give every unmarked test the unit tier; a test marked with two tiers is an error.
 
-    Then order the files by their heaviest tier (system, node, unit), each file's tests
-    together and in their own order: the xdist workers of ``scripts/test`` take a file at
-    a time in this order, so the long node and system files start first and the many
-    short unit files fill the end (a shorter run than the alphabetical order)."""
-    rank: dict[Path, int] = {}
+    Then order the files longest first (:data:`DURATIONS`; a file not in it first of all,
+    then by its heaviest tier), each file's tests together and in their own order: the
+    xdist workers of ``scripts/test`` take a file at a time in this order, so the short
+    files fill the end of the run instead of a long one starting last."""
+    known = _load_durations()
+    rank: dict[str, tuple[int, float]] = {}
     for item in items:
         tiers = [t for t in TIERS if item.get_closest_marker(t) is not None]
         if len(tiers) > 1:
@@ -132,9 +143,32 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
         if not tiers:
             item.add_marker(pytest.mark.unit)
             tiers = ["unit"]
-        f = item.path
-        rank[f] = min(rank.get(f, len(TIERS)), len(TIERS) - 1 - TIERS.index(tiers[0]))
-    items.sort(key=lambda item: rank[item.path])  # stable: a file's own order is kept
+        f = _file_of(item.nodeid)
+        seconds = known.get(f)
+        key = (1, -seconds) if seconds is not None else (0, -TIERS.index(tiers[0]))
+        rank[f] = min(rank.get(f, key), key)
+    items.sort(key=lambda item: rank[_file_of(item.nodeid)])  # stable: a file keeps its order
+
+
+def _file_of(nodeid: str) -> str:
+    return nodeid.split("::", 1)[0]
+
+
+def _load_durations() -> dict[str, float]:
+    try:
+        data = json.loads(DURATIONS.read_text())
+    except (OSError, ValueError):
+        return {}
+    return {k: float(v) for k, v in data.items()} if isinstance(data, dict) else {}
+
+
+_file_seconds: dict[str, float] = {}
+
+
+def pytest_runtest_logreport(report: pytest.TestReport) -> None:
+    """Sum each file's set-up, call and tear-down times (for :data:`DURATIONS`)."""
+    f = _file_of(report.nodeid)
+    _file_seconds[f] = _file_seconds.get(f, 0.0) + report.duration
 
 
 def pytest_runtest_setup(item: pytest.Item) -> None:

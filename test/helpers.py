@@ -24,6 +24,15 @@ def load_script(name: str):
     return mod
 
 
+def fresh_domain_env() -> dict[str, str]:
+    """The environment without a domain: a script run with it locks a free one of its own,
+    as from a shell. (Not the session's domain: a node an earlier test killed with SIGKILL
+    stays on that graph for about 20 s, and the script would refuse to start there.)"""
+    from crane_msgs_py.runtime.domain import HELD_ENV
+
+    return {k: v for k, v in os.environ.items() if k not in ("ROS_DOMAIN_ID", HELD_ENV)}
+
+
 def executable(package: str, name: str) -> Path:
     """Installed path of a node executable, as ``ros2 run PACKAGE NAME`` would find it."""
     return INSTALL / package / "lib" / package / name

@@ -23,7 +23,7 @@ import pytest
 
 from crane_msgs_py.runtime.childproc import die_with_parent
 
-from helpers import ROOT, executable
+from helpers import ROOT, executable, fresh_domain_env
 
 START_TIMEOUT = 30.0  # [s] a stand-in starting its node on a loaded machine
 GONE_TIMEOUT = 20.0  # [s] the kernel's SIGKILL is immediate; room for a loaded machine
@@ -137,6 +137,7 @@ def _start_parent(argv: list[str], log: Path) -> subprocess.Popen:
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
             start_new_session=True,
+            env=fresh_domain_env(),  # scripts pick a domain; SIGKILLed nodes stay listed ~20 s
             preexec_fn=die_with_parent,
         )
 

@@ -15,7 +15,7 @@ from crane_control.tools.compare import default_out, parse_selection
 from crane_msgs_py.runtime.childproc import die_with_parent
 from crane_sim.model import CraneParams
 
-from helpers import ROOT, load_script
+from helpers import ROOT, fresh_domain_env, load_script
 
 SCRIPT = ROOT / "scripts" / "compare.py"
 PARAMS = ROOT / "params"
@@ -146,6 +146,7 @@ def test_compare_through_the_ros_nodes_gives_the_same_numbers_as_the_pure_model(
         text=True,
         timeout=170,
         stdin=subprocess.DEVNULL,
+        env=fresh_domain_env(),  # a domain of its own, as from a shell
         preexec_fn=die_with_parent,  # its nodes die with this session, even in a crash
     )
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]

@@ -18,7 +18,7 @@ from crane_control.metrics import METRIC_KEYS
 from crane_control.tools import robustness
 from crane_msgs_py.runtime.childproc import die_with_parent
 
-from helpers import NodeProcess
+from helpers import NodeProcess, fresh_domain_env
 
 pytestmark = pytest.mark.system
 
@@ -32,6 +32,7 @@ def run(args, timeout):
         text=True,
         timeout=timeout,
         stdin=subprocess.DEVNULL,
+        env=fresh_domain_env(),  # --ros runs pick a domain of their own, as from a shell
         preexec_fn=die_with_parent,
     )
 

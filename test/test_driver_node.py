@@ -703,9 +703,9 @@ def test_nodes_joining_and_live_tuning_do_not_stall_the_armed_driver(rig, start_
     # lock, with rclpy's publish waiting on that lock while holding the GIL, so the device
     # thread stopped too (docs/driver.md). The board's link watchdog here is 0.25 s: longer
     # than a pause of this VM (up to ~150 ms), shorter than that freeze, which it trips
-    # (device_disarmed). The driver runs its default command_timeout (20 ms) and
-    # command_grace: the middleware may still hold the controller's commands back for
-    # 333 ms, which is a command gap (0 N, counted), not a latched fault. Its device_timeout
+    # (device_disarmed). The driver runs its default command_timeout (20 ms) and a
+    # command_grace of 1 s: the middleware may still hold the controller's commands back
+    # for 333 ms, which is a command gap (0 N, counted), not a latched fault. Its device_timeout
     # stays at 0.5 s (frames come over the pty, not the middleware; a pause of this VM
     # would trip 50 ms). One busy process loads the machine meanwhile, and every joiner is
     # a fresh process: a new participant.
@@ -714,7 +714,9 @@ def test_nodes_joining_and_live_tuning_do_not_stall_the_armed_driver(rig, start_
         "--link-timeout",
         "0.25",
         pty=True,
-        timeouts=("-p", "device_timeout:=0.5"),
+        # a 1 s grace: the stall (333 ms) stretched by a loaded machine (525 ms seen with
+        # the suite's other worker busy too) is still a gap; a latched fault means more
+        timeouts=("-p", "device_timeout:=0.5", "-p", "command_grace:=1.0"),
         samples=False,
     )
     ctl = start_node("crane_control", "apdsmc", "-p", "stale_timeout:=0.8", "-p", "max_gap:=0.5")

@@ -18,21 +18,13 @@ import pytest
 
 from crane_control.metrics import METRIC_KEYS
 from crane_msgs_py.runtime.childproc import die_with_parent
-from crane_msgs_py.runtime.domain import HELD_ENV, RUN_DOMAINS
+from crane_msgs_py.runtime.domain import RUN_DOMAINS
 
-from helpers import ROOT, spin_until
+from helpers import ROOT, fresh_domain_env, spin_until
 
 pytestmark = [pytest.mark.system, pytest.mark.slow]
 
 SCRIPT = ROOT / "scripts" / "experiment.py"
-
-
-def fresh_domain_env() -> dict[str, str]:
-    """The environment without a domain: the run locks a free one of its own, as
-    ``scripts/experiment`` does from a shell. (Not the session's domain: a node another
-    test killed with SIGKILL stays on that graph for about 20 s, and the run would refuse.)
-    """
-    return {k: v for k, v in os.environ.items() if k not in ("ROS_DOMAIN_ID", HELD_ENV)}
 
 
 def run_experiment(

@@ -17,6 +17,13 @@ for a loaded machine's pauses and for the endpoints that follow."""
 NAMES_SETTLE_S = 0.5
 """After a first sight of a crane node, how much longer to watch for the names [s]."""
 
+NAMES_WAIT_S = 3.0
+"""How long, at most, to wait for the names of endpoints seen before their node [s]:
+rclpy reports such an endpoint's node as ``_NODE_NAME_UNKNOWN_`` until the node's own
+announcement is in (seconds on a loaded machine)."""
+
+UNKNOWN = "_NODE_NAME_UNKNOWN_"
+
 CRANE_NODES = ("crane_sim", "crane_controller", "crane_logger", "crane_driver")
 """Node names of the suite: one of them on the domain means another run is there."""
 
@@ -90,7 +97,12 @@ class Graph:
             if found:
                 # an endpoint can be seen before its node's name: a moment for the names
                 time.sleep(NAMES_SETTLE_S)
-                return crane_nodes_seen(self.node) or found
+                named = time.monotonic() + NAMES_WAIT_S
+                while True:
+                    found = crane_nodes_seen(self.node) or found
+                    if not any(UNKNOWN in f for f in found) or time.monotonic() >= named:
+                        return found
+                    time.sleep(0.05)
             if time.monotonic() >= deadline:
                 return found
             time.sleep(0.05)  # the graph is updated by the middleware's own threads
