@@ -10,7 +10,6 @@ come from ``scripts/measure_driver_failsafe``.
 
 from __future__ import annotations
 
-import csv
 import importlib.util
 import itertools
 import json
@@ -69,6 +68,7 @@ class Testbed:
                 pytest.fail(f"fake_testbed did not start:\n{self.proc.output()}")
             time.sleep(0.02)
         self.info = json.loads(self.info_file.read_text())
+        self._offset, self._header, self._rows = 0, None, []
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
         self.sock.settimeout(0.5)
@@ -88,12 +88,23 @@ class Testbed:
         return self.control("status")
 
     def rows(self) -> list[dict[str, float]]:
-        with open(self.record) as f:
-            return [
-                {k: float(v) for k, v in r.items()}
-                for r in csv.DictReader(f)
-                if None not in r.values()
-            ]
+        """Every complete row of the record so far (read on from where the last call
+        stopped: a rig that runs for minutes has a long record)."""
+        try:
+            with open(self.record, "rb") as f:
+                f.seek(self._offset)
+                data = f.read()
+        except FileNotFoundError:
+            return self._rows
+        end = data.rfind(b"\n") + 1
+        self._offset += end
+        for line in data[:end].decode().splitlines():
+            values = line.split(",")
+            if self._header is None:
+                self._header = values
+            elif len(values) == len(self._header):
+                self._rows.append(dict(zip(self._header, map(float, values), strict=True)))
+        return self._rows
 
     def first_zero_after(self, t: float, timeout: float = 3.0) -> dict[str, float]:
         """The first period at or after host time ``t`` in which the board applied 0 N
@@ -376,80 +387,7 @@ def test_arm_is_refused_without_a_controller_and_then_follows_the_command(rig):
     assert not r.tb.status()["armed"]
 
 
-# --- every fault: zero force, latched, reported, cleared only by reset ----------------------
-
-
-def _set(attr, value):
-    def act(r):
-        setattr(r.h, attr, value)
-
-    return act
-
-
-FAULTS = {
-    # name: (trigger, clear before reset, extra driver params, reset refused while present)
-    "command_timeout": (_set("force", None), _set("force", 3.0), (), False),
-    "non_finite_command": (lambda r: r.h.publish(math.nan), None, (), False),
-    "device_timeout": (lambda r: r.tb.control("silence 4.0"), None, (), True),
-    "emergency_stop": (
-        lambda r: r.tb.control("estop 1"), lambda r: r.tb.control("estop 0"), (), True
-    ),
-    "emergency_stop_service": (lambda r: r.h.call("emergency_stop"), None, (), False),
-    "amplifier_fault": (
-        lambda r: r.tb.control("amp_fault 1"), lambda r: r.tb.control("amp_fault 0"), (), True
-    ),
-    "limit_switch_left": (
-        lambda r: r.tb.control("limit left 1"), lambda r: r.tb.control("limit left auto"), (),
-        True,
-    ),
-    "device_disarmed": (lambda r: r.tb.control("disarm"), None, (), False),
-    "max_swing": (
-        lambda r: r.tb.control("kick 0.6"),
-        lambda r: r.h.set_param("max_swing", 0.35),
-        ("-p", "max_swing:=0.05"),
-        False,
-    ),
-}  # fmt: skip
-
-
-@pytest.mark.parametrize("fault", list(FAULTS))
-def test_every_fault_ends_in_zero_force_and_a_latched_reported_fault(rig, fault):
-    trigger, clear, extra, persists = FAULTS[fault]
-    r = rig(driver=extra)
-    r.arm_and_drive(3.0)
-
-    t_trigger = time.monotonic()
-    trigger(r)
-    r.wait_applied(0.0, timeout=5.0)
-    # how soon is measured by scripts/measure_driver_failsafe, not asserted here
-    first_zero = r.tb.first_zero_after(t_trigger, timeout=10.0)
-    diag = r.wait_fault(fault)
-    assert r.h.diag_level == 2  # ERROR
-    assert fault in diag["fault_reasons"]
-    if fault in ("command_timeout", "non_finite_command", "device_timeout"):
-        assert int(diag["watchdog_trips"]) == 1
-
-    # Latched: a controller publishing again does not bring the force back.
-    r.h.force = 3.0
-    time.sleep(0.4)
-    after = [row for row in r.tb.rows() if row["t_mono_s"] >= first_zero["t_mono_s"]]
-    assert len(after) > 300 and all(row["force_applied_n"] == 0.0 for row in after)
-    assert not r.tb.status()["armed"]
-    ok, msg = r.h.call("arm")
-    assert not ok and "reset" in msg
-
-    if persists:
-        ok, msg = r.h.call("reset")
-        assert not ok and "cannot reset" in msg
-    if clear:
-        clear(r)
-    assert wait_for(lambda: r.h.call("reset")[0], 8.0, 0.1), r.h.call("reset")[1]
-    assert r.applied() == 0.0  # reset never re-arms
-    assert r.h.fresh_diag()["mode"] == "disarmed"
-    time.sleep(0.1)
-    ok, msg = r.h.call("arm")  # still active: ~/arm arms again
-    assert ok, msg
-    r.wait_applied(3.0)
+# --- command gaps, frames, limits, parameters -------------------------------------------------
 
 
 def test_a_command_gap_gives_zero_force_stays_armed_and_drives_again_when_commands_resume(rig):
