@@ -3,7 +3,7 @@
 For tuning and Monte Carlo work (a sweep over payload mass and cable length, say). Each run
 is :func:`crane_control.simulate.simulate` from ``start`` without a disturbance -- the
 same law functions, the same model, the same loop rules -- compiled by numba
-(:mod:`crane_control.compiled`) and spread over the cores with ``prange``;
+(:mod:`crane_control.compiled`) and spread over the cores;
 ``test/test_compiled.py`` holds every run equal to the plain ``simulate`` (1e-12). The law
 uses its own nominal plant (``law.plant``) whatever the simulated ones are, as on the real
 testbed.

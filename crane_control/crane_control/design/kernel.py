@@ -3,10 +3,11 @@
 :func:`crane_control.batch.simulate_batch` gives the final state of each run; the design
 tools need every metric of :mod:`crane_control.metrics` per run, and runs with a payload
 force (the disturbed cases). :func:`metrics_kernel` is that loop: the same closed loop as
-:func:`crane_control.compiled.kernels` (the law's ``start``/``step``, the model's ``rk4``,
-the loop's ``command_force``, compiled by :func:`crane_control.compiled.jit`), with the
-metrics accumulated sample by sample by the definitions of :mod:`crane_control.metrics`
-instead of a stored trajectory. ``test/test_design_kernel.py`` holds every column equal to
+:func:`crane_control.compiled.kernels`, run by the same compiled steps
+(:func:`crane_control.compiled.closed_loop`: the law's ``start``/``step``, the loop's
+``command_force`` and restart rule, the model's ``rk4``), with the metrics accumulated
+sample by sample by the definitions of :mod:`crane_control.metrics` instead of a stored
+trajectory. ``test/test_design_kernel.py`` holds every column equal to
 :func:`~crane_control.metrics.metrics_of_trajectory` of the plain ``simulate`` (1e-9).
 """
 
@@ -15,12 +16,9 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-from numba import njit, prange
 
-from crane_control.compiled import jit
-from crane_control.loop import command_force
+from crane_control.compiled import closed_loop, in_parallel, njit_kernel, plant_row
 from crane_control.metrics import METRIC_KEYS
-from crane_sim.model import rk4
 
 COLUMNS: tuple[str, ...] = (*METRIC_KEYS, "peak_raw_force_n", "diverged")
 """The columns of a metrics row: the metrics (NaN where undefined), the largest finite law
@@ -40,23 +38,21 @@ def metrics_kernel(law_type: type) -> Callable:
     found = _KERNELS.get(key)
     if found is not None:
         return found
-    start, step = jit(law_type.start), jit(law_type.step)
-    advance, command = jit(rk4), jit(command_force)
+    begin, output, next_sample, _ = closed_loop(law_type)
     nan = np.nan
 
+    @njit_kernel
     def one(c, target, state, n, dt, dt_law, max_force, pc, f_d, band, v_stop, out):
         x0 = state[0]
         direction = 0.0 if target == x0 else (1.0 if target > x0 else -1.0)
-        z = start(state, target, c)
-        d = 0.0  # the first sample starts the move with dt = 0
+        z, d = begin(c, state, target)
         last_out = -1  # last sample outside the settling band
         last_moving = -1  # last sample with |x_dot| > v_stop
         over = 0.0 if direction != 0.0 else -1.0
         max_th = max_f = max_raw = effort = res = 0.0
         finite = True
         for k in range(n + 1):
-            raw, z, _ = step(state, d, target, c, z)
-            force = command(raw, max_force)
+            raw, force, z, _ = output(c, state, d, target, z, max_force)
             e = state[0] - target
             if not (abs(e) <= band):
                 last_out = k
@@ -78,12 +74,7 @@ def metrics_kernel(law_type: type) -> Callable:
                 break
             if k < n:
                 effort += force * force * dt
-                state = advance(state, force, f_d[k], dt, pc)
-                if raw - raw != 0.0:  # the law restarts on the next sample, with dt = 0
-                    z = start(state, target, c)
-                    d = 0.0
-                else:
-                    d = dt_law
+                state, z, d = next_sample(c, state, raw, force, z, target, f_d[k], dt, dt_law, pc)
         if not finite:
             for i in range(out.shape[0]):
                 out[i] = nan
@@ -100,25 +91,15 @@ def metrics_kernel(law_type: type) -> Callable:
         out[7] = max_raw
         out[8] = 0.0
 
-    one_j = njit(error_model="numpy")(one)
-
     def batch(c, target, state, n, dt, dt_law, max_force, pcs, f_d, fd_idx, band, v_stop, out):
-        for i in prange(pcs.shape[0]):
-            pc = (pcs[i, 0], pcs[i, 1], pcs[i, 2], pcs[i, 3], pcs[i, 4], pcs[i, 5], pcs[i, 6])
-            one_j(
-                c,
-                target,
-                state,
-                n,
-                dt,
-                dt_law,
-                max_force,
-                pc,
-                f_d[fd_idx[i]],
-                band,
-                v_stop,
-                out[i],
-            )
+        state = tuple(float(v) for v in state)
+        args = (float(target), state, int(n), float(dt), float(dt_law), float(max_force))
+        band, v_stop = float(band), float(v_stop)
 
-    found = _KERNELS[key] = njit(parallel=True, error_model="numpy")(batch)
+        def run(i: int) -> None:
+            one(c, *args, plant_row(pcs, i), f_d[fd_idx[i]], band, v_stop, out[i])
+
+        in_parallel(pcs.shape[0], run)
+
+    found = _KERNELS[key] = batch
     return found
