@@ -40,6 +40,9 @@ _KERNELS: dict[tuple, object] = {}
 njit_kernel = njit(error_model="numpy", nogil=True)
 """How every function here is compiled: no zero check per division (module docstring),
 and the GIL released, so that :func:`in_parallel` runs kernels side by side."""
+_inline = njit(error_model="numpy", inline="always")
+"""The closed loop's steps: inlined into each kernel (numba IR), so they add no compiled
+function of their own per law; it compiles faster than calling them (docs/performance.md)."""
 
 
 def jit(fn: Callable) -> Callable:
@@ -89,16 +92,16 @@ def closed_loop(law_type: type) -> ClosedLoop:
     start, step = jit(law_type.start), jit(law_type.step)
     advance, command = jit(rk4), jit(command_force)
 
-    @njit_kernel
+    @_inline
     def begin(c, state, target):
         return start(state, target, c), 0.0
 
-    @njit_kernel
+    @_inline
     def output(c, state, d, target, z, max_force):
         raw, z, r = step(state, d, target, c, z)
         return raw, command(raw, max_force), z, r
 
-    @njit_kernel
+    @_inline
     def next_sample(c, state, raw, force, z, target, f_d, dt, dt_law, pc):
         state = advance(state, force, f_d, dt, pc)
         if raw - raw != 0.0:  # not finite: the law restarts on the next sample
