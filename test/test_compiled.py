@@ -153,6 +153,22 @@ def test_the_compiled_path_runs_only_where_it_reproduces_the_loop():
     assert seen == list(range(11))
 
 
+def test_the_kernel_compiles_one_signature_whatever_number_types_it_is_given():
+    """Ints where floats are meant (plant, target, force limit, start) reuse the kernel
+    compiled for floats: numba compiles one signature per law, not one per caller."""
+    from crane_control.compiled import tracking_kernels
+
+    simulate(LAWS["pd"](), duration=0.01, compiled=True)
+    ints = {"target": 1, "max_force": 10, "start": PlantState(0, 0, 0, 0)}
+    plant = CraneParams(payload_mass=1, cable_length=1)
+    comp = simulate(LAWS["pd"](), plant=plant, duration=0.5, compiled=True, **ints)
+    plain = simulate(LAWS["pd"](), plant=plant, duration=0.5, **ints)
+    res = simulate_batch(LAWS["pd"](), [plant], duration=0.5, **ints)
+    assert close(comp.x, plain.x) and close(res.x[0], plain.x[-1])
+    track, _ = tracking_kernels(type(LAWS["pd"]()))
+    assert len(track.kernel.signatures) == 1
+
+
 # --- the batch runner -----------------------------------------------------------------------
 
 MASSES = (1.025, 2.05, 0.6)

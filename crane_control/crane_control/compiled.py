@@ -222,5 +222,6 @@ def tracking_kernels(law_type: type) -> tuple[Callable, Callable]:
 
         in_parallel(pcs.shape[0], one)
 
+    track.kernel = run  # the compiled function (its signatures), for inspection
     found = _KERNELS[key] = (track, batch_track)
     return found
