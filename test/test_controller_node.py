@@ -342,14 +342,16 @@ def test_lockstep_through_the_node_is_the_pure_model_run_with_one_record_per_for
 
 @needs_apdsmc
 def test_batched_records_are_every_record_in_order_and_the_rest_follows_a_stop(make_harness):
-    h = make_harness(overrides={"record_batch": 10})
+    # stale_timeout 0.5 s: a pause of this machine mid-run (up to ~150 ms) is no stop, so
+    # the batches stay whole until the end (a stale flush would send a short one early)
+    h = make_harness(overrides={"record_batch": 10, "stale_timeout": 0.5})
     n, s, f, forces = 505, REST, 0.0, []
     for k in range(n):
         f = h.exchange(lockstep_stamp_ns(k, DT), s, effort=f, record=False)
         forces.append(f)
         s = rk4_step(s, f, DT, PLANT)
     assert h.spin_until(lambda: len(h.records) >= 500)
-    assert len(h.records) in (500, 505)  # the last 5 wait for the stale watchdog (10 ms)
+    assert len(h.records) in (500, 505)  # the last 5 wait for the stale watchdog (0.5 s)
     assert h.spin_until(lambda: len(h.records) == n), "the last partial batch stayed behind"
     assert [r["seq"] for r in h.records] == list(range(n))
     assert [r["force_n"] for r in h.records] == forces

@@ -651,6 +651,11 @@ def test_nodes_joining_and_live_tuning_do_not_stall_the_armed_driver(rig, start_
         "--no-udp",
         "--link-timeout",
         "0.25",
+        # a board is hardware of its own, which the host's load never starves: its
+        # emulator runs above the driver (it tripped its 0.25 s watchdog, starved, while
+        # both of the suite's workers and the busy process ran)
+        "--realtime-priority",
+        "60",
         pty=True,
         # a 1 s grace: the stall (333 ms) stretched by a loaded machine (525 ms seen with
         # the suite's other worker busy too) is still a gap; a latched fault means more
