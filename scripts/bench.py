@@ -67,7 +67,7 @@ from crane_control.tools.bench_mover import TargetMover
 from crane_control.tools.checkout import INSTALL, PARAMS, ROOT
 from crane_control.tools.procs import Proc, executable, json_line, stop_all, wait_for
 from crane_control.tools.procstat import CpuWindow
-from crane_control.tools.runs import csv_rows
+from crane_control.tools.runs import check_out, csv_rows
 from crane_msgs_py.runtime.domain import hold_domain_or_exit
 from crane_msgs_py.runtime.realtime import LOOP_PRIORITY, check_priority
 
@@ -358,7 +358,13 @@ def main(argv: list[str]) -> int:
     hold_domain_or_exit("scripts/bench")
     stamp = dt.datetime.now()
     out = a.out or ROOT / "runs" / f"bench-{stamp:%Y%m%d-%H%M%S}"
-    out.mkdir(parents=True, exist_ok=False)
+    reason = check_out(out)
+    if reason:
+        p.error(reason)
+    try:
+        out.mkdir(parents=True)
+    except OSError as e:
+        p.error(f"--out {out}: cannot create it: {e.strerror or e}")
     data: dict = {
         "meta": {
             "date": stamp.isoformat(timespec="seconds"),

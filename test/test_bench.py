@@ -112,3 +112,25 @@ def test_the_wake_probe_measures_its_own_wakeups_and_their_cpu():
     assert r["cpu_pct"] > 0
     assert math.isfinite(r["us_per_wakeup"]) and r["us_per_wakeup"] > 0
     assert r["us_per_wakeup"] == pytest.approx(1e4 * r["cpu_pct"] / r["wakeups_per_s"], rel=1e-9)
+
+
+def test_an_existing_out_folder_is_one_line_and_exit_2(tmp_path):
+    # refused before anything starts: no node, no file (runs are never overwritten)
+    import subprocess
+    import sys
+
+    from helpers import ROOT
+
+    out = tmp_path / "bench"
+    out.mkdir()
+    (out / "kept.txt").write_text("x")
+    argv = [sys.executable, str(ROOT / "scripts" / "bench.py"), "--phases", "offline"]
+    r = subprocess.run(
+        [*argv, "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert "Traceback" not in r.stderr and f"--out {out} exists" in r.stderr, r.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["kept.txt"]
