@@ -448,7 +448,9 @@ def test_the_parameter_snapshot_reloads_and_a_live_change_lands_in_events(
         "-p",
         "snapshot_nodes:=[crane_controller, crane_nobody]",
         "-p",
-        "snapshot_timeout:=10.0",  # discovery of the node under load, not a figure
+        # the wait for crane_nobody, which never comes: long enough for the discovery of
+        # crane_controller on a loaded machine (seconds), not a figure
+        "snapshot_timeout:=5.0",
     )
     assert spin_until(lambda: (run / "params.yaml").exists(), 40), proc.output()
     text = (run / "params.yaml").read_text()
