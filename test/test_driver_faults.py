@@ -14,7 +14,7 @@ import math
 import time
 
 import pytest
-from test_driver_node import AUTOSTART, TEST_TIMEOUTS, Harness, Rig, Testbed, wait_for
+from test_driver_node import build_rig, close_rig, wait_for
 
 from helpers import NodeProcess, executable
 
@@ -33,22 +33,18 @@ def table_rig(tmp_path_factory):
     ctx = Context()
     rclpy.init(context=ctx)
     made: list = []
+
+    def start_driver(*args: str) -> NodeProcess:
+        argv = [str(executable("crane_control", "driver")), "--ros-args", *args]
+        made.append(NodeProcess(argv, tmp / "driver.log"))
+        return made[-1]
+
     try:
-        tb = Testbed(tmp, ())
-        made.append(tb)
-        link = ("-p", "transport:=udp", "-p", f"udp_port:={tb.info['udp_port']}")
-        argv = [str(executable("crane_control", "driver")), "--ros-args", *link]
-        drv = NodeProcess([*argv, *AUTOSTART, *TEST_TIMEOUTS], tmp / "driver.log")
-        made.append(drv)
-        h = Harness(ctx)
-        made.append(h)
-        r = Rig(tb, drv, h)
-        r.wait_samples()
+        r = build_rig(tmp, made, start_driver, ctx)
         r.arm_and_drive(DRIVE_N)
         yield r
     finally:
-        for m in reversed(made):
-            (m.close if isinstance(m, Harness) else m.stop)()
+        close_rig(made)
         ctx.try_shutdown()
 
 

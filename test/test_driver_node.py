@@ -267,34 +267,54 @@ class Rig:
         return self.h.diag
 
 
+def build_rig(
+    tmp: Path,
+    made: list,
+    start_driver,
+    context,
+    board: tuple[str, ...] = (),
+    driver: tuple[str, ...] = (),
+    pty: bool = False,
+    samples: bool = True,
+    timeouts: tuple[str, ...] = TEST_TIMEOUTS,
+) -> Rig:
+    """Board emulator, driver (configured, inactive) and the test's harness, linked over UDP
+    or a pty. ``start_driver(*ros_args)`` starts the driver executable (a test's
+    ``start_node``, or a process of a fixture that outlives one test); the testbed and the
+    harness are appended to ``made``, for :func:`close_rig`."""
+    tb = Testbed(tmp, board, pty)
+    made.append(tb)
+    if pty:
+        link = ("-p", "transport:=serial", "-p", f"serial_port:={tb.pty_link}")
+    else:
+        link = ("-p", "transport:=udp", "-p", f"udp_port:={tb.info['udp_port']}")
+    drv = start_driver(*link, *AUTOSTART, *timeouts, *driver)
+    h = Harness(context, listen=samples)
+    made.append(h)
+    r = Rig(tb, drv, h)
+    if samples:
+        r.wait_samples()
+    return r
+
+
+def close_rig(made: list) -> None:
+    """Close what :func:`build_rig` made (and what else is in ``made``), newest first."""
+    for m in reversed(made):
+        (m.close if isinstance(m, Harness) else m.stop)()
+
+
 @pytest.fixture
 def rig(tmp_path, start_node, ros_context):
     made: list = []
 
-    def make(
-        *board: str,
-        driver: tuple[str, ...] = (),
-        pty: bool = False,
-        samples: bool = True,
-        timeouts: tuple[str, ...] = TEST_TIMEOUTS,
-    ) -> Rig:
-        tb = Testbed(tmp_path, board, pty)
-        made.append(tb)
-        if pty:
-            link = ("-p", "transport:=serial", "-p", f"serial_port:={tb.pty_link}")
-        else:
-            link = ("-p", "transport:=udp", "-p", f"udp_port:={tb.info['udp_port']}")
-        drv = start_node("crane_control", "driver", *link, *AUTOSTART, *timeouts, *driver)
-        h = Harness(ros_context, listen=samples)
-        made.append(h)
-        r = Rig(tb, drv, h)
-        if samples:
-            r.wait_samples()
-        return r
+    def make(*board: str, **kw) -> Rig:
+        def start_driver(*args: str) -> NodeProcess:
+            return start_node("crane_control", "driver", *args)
+
+        return build_rig(tmp_path, made, start_driver, ros_context, board, **kw)
 
     yield make
-    for m in reversed(made):
-        (m.close if isinstance(m, Harness) else m.stop)()
+    close_rig(made)
 
 
 # --- the contract -----------------------------------------------------------------------------
