@@ -22,6 +22,7 @@ import pytest
 import yaml
 
 from crane_control.laws import LAW_IDS
+from crane_control.tools.graph import MATCH_SETTLE_S
 from crane_msgs_py.controller_state import CONTROLLER_STATE_HEADER, RecordEncoder
 from crane_msgs_py.convert import JointStateWriter, stamp_to_seconds
 from crane_msgs_py.qos import DIAGNOSTICS_QOS, LOGGING_QOS, RECORD_QOS
@@ -80,9 +81,9 @@ class Feeder:
         while time.monotonic() < deadline:
             if self.records.get_subscription_count() and self.samples.get_subscription_count():
                 # That is the publishers' side of the match; the logger's readers may match
-                # a moment later (a volatile reader misses what came before): a loaded
-                # machine lost samples 300-302 of a run so (scripts/experiment waits too)
-                time.sleep(0.5)
+                # a moment later: a loaded machine lost samples 300-302 of a run so
+                # (scripts/experiment waits as long)
+                time.sleep(MATCH_SETTLE_S)
                 return
             assert proc.alive(), f"logger exited early:\n{proc.output()}"
             time.sleep(0.02)

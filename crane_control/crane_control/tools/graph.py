@@ -24,6 +24,10 @@ announcement is in (seconds on a loaded machine)."""
 
 UNKNOWN = "_NODE_NAME_UNKNOWN_"
 
+MATCH_SETTLE_S = 0.5
+"""After one side sees the other matched, how long the readers' own matching is given [s]:
+a volatile reader that matches later misses what was sent before."""
+
 CRANE_NODES = ("crane_sim", "crane_controller", "crane_logger", "crane_driver")
 """Node names of the suite: one of them on the domain means another run is there."""
 
@@ -123,7 +127,7 @@ def wait_for_graph(graph: Graph, procs: list[Proc], timeout: float) -> str:
     while time.monotonic() < deadline:
         if graph_ready(graph.node):
             # the graph is what this process sees; give the nodes' own matching a moment
-            time.sleep(0.5)
+            time.sleep(MATCH_SETTLE_S)
             return ""
         for p in procs:
             if not p.alive():
