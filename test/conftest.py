@@ -10,6 +10,7 @@ from __future__ import annotations
 import faulthandler
 import json
 import os
+import signal
 import sys
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -34,6 +35,11 @@ else:
     os.environ[HELD_ENV] = os.environ["ROS_DOMAIN_ID"]
 os.environ.setdefault("PYTHONUNBUFFERED", "1")
 os.environ.setdefault("MPLBACKEND", "Agg")
+# A shell without job control starts a background command (`scripts/test &` in a script)
+# with SIGINT ignored, and every child inherits that: the Ctrl-C tests' scripts would then
+# never see their SIGINT and run to the end. Tests stand for a user at a terminal.
+if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 from helpers import NodeProcess, executable
 
