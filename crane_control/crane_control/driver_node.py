@@ -67,6 +67,11 @@ SERVICES = {
 }
 """``~/<name>`` (std_srvs/Trigger): what each does to the core; it answers (ok, message)."""
 
+FINISH_LINGER_S = 0.25
+"""How long the node keeps spinning after the shutdown transition before its process ends
+[s]: the transition's response is sent after the callback returns, and a reply still in
+the middleware when the process exits never reaches the client that asked."""
+
 
 class DriverNode(LifecycleNode):
     """The hardware driver, a lifecycle node (:mod:`crane_control.driver_lifecycle` has the
@@ -75,7 +80,7 @@ class DriverNode(LifecycleNode):
     def __init__(self, **kwargs) -> None:
         super().__init__(NODE_NAME, **kwargs)
         self.link: DeviceLink | None = None  # None while unconfigured
-        self.finished = False  # the shutdown transition ends the process
+        self._finish_at: float | None = None  # the shutdown transition ends the process
         self.transition_note = "none"  # why the last transition failed, for /diagnostics
         self.params = LiveParameters(self, self._validate, self._apply)
         self.params.declare_schema(SCHEMA)
@@ -188,8 +193,13 @@ class DriverNode(LifecycleNode):
             self.out.stop()  # before the publishers it uses are destroyed
             return None
         self._close_link("shutdown")
-        self.finished = True
+        self._finish_at = time.monotonic() + FINISH_LINGER_S
         return TransitionCallbackReturn.SUCCESS
+
+    @property
+    def finished(self) -> bool:
+        """True a moment after the shutdown transition: the runtime's loop then ends."""
+        return self._finish_at is not None and time.monotonic() >= self._finish_at
 
     def _transition(self, name: str, step) -> TransitionCallbackReturn:
         """Run one transition's ``step`` (returns "" or why it failed); an exception is an

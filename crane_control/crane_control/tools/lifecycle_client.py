@@ -67,7 +67,9 @@ class LifecycleClient:
         """Request the transition ``label`` (``configure``, ``activate``, ``deactivate``,
         ``cleanup``, ``shutdown``); True if it succeeded. A request whose response is lost
         is not simply sent again (a transition is not idempotent): the node's state says
-        whether it happened, and only if it did not is it asked again."""
+        whether it happened, and only if it did not is it asked again. After a lost response
+        to ``shutdown``, a node that has left the graph counts as shut down (the driver's
+        process ends when finalized; its exit status tells a crash apart)."""
         deadline = time.monotonic() + self.timeout
         before = None
         while True:
@@ -78,7 +80,12 @@ class LifecycleClient:
                 return bool(got.success)
             if time.monotonic() >= deadline:
                 raise TimeoutError(f"{self._change.srv_name} did not answer")
-            now = self.get_state()
+            try:
+                now = self.get_state()
+            except TimeoutError:
+                if label == "shutdown":
+                    return True  # the node is gone: a finalized node ends its process
+                raise
             if now == TARGET_STATE.get(label):
                 return True
             if before is not None and now != before:
