@@ -85,7 +85,19 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         "about a third of the CPU and half the round trip of three processes",
     )
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument(
+        "--graph-window",
+        type=float,
+        default=DISCOVERY_WINDOW_S,
+        metavar="S",
+        help=f"how long to look at the domain for another run's nodes before anything "
+        f"starts [s] ({DISCOVERY_WINDOW_S:g}: Fast DDS announces a participant every 3 s); "
+        "0 skips the look, for a domain you know is yours (scripts/compare --ros looks "
+        "once, before its first run)",
+    )
     a = p.parse_args(argv)
+    if not (0.0 <= a.graph_window <= 60.0):
+        p.error(f"--graph-window must be in [0, 60] s, got {a.graph_window}")
     if not (0.0 < a.duration <= 3600.0):
         p.error(f"--duration must be in (0, 3600] s, got {a.duration}")
     for f in a.params:
@@ -144,7 +156,7 @@ def main(argv: list[str]) -> int:
     try:
         made = make_folders(run, node_logs)
         graph = Graph()
-        found = graph.crane_nodes(DISCOVERY_WINDOW_S)
+        found = graph.crane_nodes(a.graph_window) if a.graph_window > 0 else []
         if found:
             remove_created(made)
             return fail(

@@ -216,7 +216,9 @@ def run_all_ros(
     """The runs of :func:`run_all` through the ROS nodes in lock-step (``experiment`` is
     scripts/experiment.py; one run folder each under ``out/ros``). The logger keeps steps
     with time_s < its duration, so one extra step makes the log hold the same n + 1
-    samples as the pure run."""
+    samples as the pure run. Only the first run looks at the domain for another run's
+    nodes (``--graph-window``): the caller holds the domain, and every later run follows
+    one of ours, whose nodes have left it."""
     import pandas as pd
 
     from crane_msgs_py.runtime.childproc import die_with_parent
@@ -249,6 +251,7 @@ def run_all_ros(
                 "--out",
                 str(run),
                 *extra,
+                *(["--graph-window", "0"] if rows else []),
             ]
             t0 = time.perf_counter()
             r = subprocess.run(
