@@ -26,6 +26,10 @@ pytestmark = [pytest.mark.system, pytest.mark.slow]
 
 SCRIPT = ROOT / "scripts" / "experiment.py"
 
+NO_LOOK = ("--graph-window", "0")
+"""For the runs whose subject is not the look at the domain for another run's nodes (each
+runs on a fresh domain of its own): the main run and the two-runs tests keep the look."""
+
 
 def run_experiment(
     *args: str, timeout: float = 150.0, env: dict[str, str] | None = None
@@ -148,6 +152,8 @@ def test_bad_options_are_refused_with_a_reason():
     assert r.returncode == 2 and "--duration must be" in r.stderr
     r = run_experiment("--law", "magic")
     assert r.returncode == 2 and "invalid choice" in r.stderr
+    r = run_experiment("--graph-window", "-1")
+    assert r.returncode == 2 and "--graph-window must be in [0, 60] s" in r.stderr
 
 
 def test_the_in_process_bringup_gives_the_same_lockstep_run(tmp_path):
@@ -156,7 +162,9 @@ def test_the_in_process_bringup_gives_the_same_lockstep_run(tmp_path):
     from crane_control.simulate import simulate
 
     out = tmp_path / "inproc"
-    r = run_experiment("--in-process", "--lockstep", "--duration", "3", "--out", str(out))
+    r = run_experiment(
+        "--in-process", "--lockstep", "--duration", "3", *NO_LOOK, "--out", str(out)
+    )
     assert r.returncode == 0, r.stdout + r.stderr
     df = pd.read_csv(out / "log.csv")
     assert len(df) == 3000
@@ -221,7 +229,9 @@ def test_an_interrupted_run_exits_130_holds_its_domain_and_keeps_a_complete_log(
     out = tmp_path / "run"
     log_path = tmp_path / "experiment.out"
     with open(log_path, "wb") as log:
-        p = start_experiment("--lockstep", "--duration", "60", "--out", str(out), log=log)
+        p = start_experiment(
+            "--lockstep", "--duration", "60", *NO_LOOK, "--out", str(out), log=log
+        )
         try:
             wait_for(lambda: rows_in(out / "log.csv") >= 300, 120, "300 logged rows", p)
             d = printed_domain(log_path)
@@ -316,7 +326,7 @@ def test_a_failed_start_leaves_nothing_and_the_same_out_works_on_retry(tmp_path,
     good.write_text("crane_controller:\n  ros__parameters:\n    apdsmc.k_p: 50.0\n")
     out = tmp_path / "runs" / "r"
     mode = ["--in-process"] if in_process else []
-    args = [*mode, "--lockstep", "--duration", "1", "--quiet", "--out", str(out)]
+    args = [*mode, "--lockstep", "--duration", "1", "--quiet", *NO_LOOK, "--out", str(out)]
     r = run_experiment(*args, "--params", str(bad))
     assert r.returncode == 2, r.stdout + r.stderr
     assert "apdsmc.k_p" in r.stderr and "Traceback" not in r.stdout + r.stderr, r.stderr
@@ -341,11 +351,11 @@ def test_a_law_switch_mid_run_is_reported_over_the_whole_run(tmp_path):
     out = tmp_path / "run"
     log_path = tmp_path / "experiment.out"
     with open(log_path, "wb") as log:
-        p = start_experiment("--lockstep", "--duration", "8", "--out", str(out), log=log)
+        p = start_experiment("--lockstep", "--duration", "5", *NO_LOOK, "--out", str(out), log=log)
         ctx = Context()
         sim = None
         try:
-            # polled often: the steps after the first 1000 take about 3 s
+            # polled often: the steps after the first 1000 take about 2 s
             wait_for(lambda: rows_in(out / "log.csv") >= 1000, 120, "1000 logged rows", p, 0.02)
             # Lock-step waits for every step of the simulator: stopped, it holds the run at
             # this point while the switcher finds the controller (discovery can take
@@ -376,7 +386,7 @@ def test_a_law_switch_mid_run_is_reported_over_the_whole_run(tmp_path):
     text = log_path.read_text(errors="replace")
     assert rc == 0, text
     a, b = pd.read_csv(out / "log.csv"), pd.read_csv(out / "log.part2.csv")
-    assert len(a) + len(b) == 8000 and len(b) > 0
-    assert "8000 control steps logged over 7.999 s (2 parts: log.csv, log.part2.csv)" in text
+    assert len(a) + len(b) == 5000 and len(b) > 0
+    assert "5000 control steps logged over 4.999 s (2 parts: log.csv, log.part2.csv)" in text
     m = json.loads((out / "metrics.json").read_text())
     assert m["final_error_m"] == pytest.approx(b["x_m"].iloc[-1] - b["target_m"].iloc[-1])
