@@ -651,6 +651,9 @@ rclpy.shutdown()
 """
 
 JOINS = 4
+JOIN_SPACING_S = 1.0
+"""Between two joiners' starts [s]: longer than the stall (333 ms), so that no two joins
+share one."""
 
 
 @pytest.mark.timeout(240)
@@ -684,20 +687,33 @@ def test_nodes_joining_and_live_tuning_do_not_stall_the_armed_driver(rig, start_
     )
     ctl = start_node("crane_control", "apdsmc", "-p", "stale_timeout:=0.8", "-p", "max_gap:=0.5")
     burner = NodeProcess([sys.executable, "-c", "while True: pass"], tmp_path / "burner.log")
+    joiners: list[subprocess.Popen] = []
     try:
         _arm_once_commands_flow(r, ctl)
+        # side by side, each started JOIN_SPACING_S after the last: every join is a moment
+        # of its own for the stall, and the joiners' start-ups (seconds each) overlap
         for i in range(JOINS):
-            out = subprocess.run(
-                [sys.executable, "-c", JOINER, str(i)],
-                capture_output=True,
-                text=True,
-                timeout=60,
+            if i:
+                time.sleep(JOIN_SPACING_S)
+            joiners.append(
+                subprocess.Popen(
+                    [sys.executable, "-c", JOINER, str(i)],
+                    stdout=subprocess.PIPE,
+                    stderr=subprocess.PIPE,
+                    text=True,
+                )
             )
-            assert out.returncode == 0, out.stderr[-2000:]
-            assert json.loads(out.stdout.strip().splitlines()[-1])["set"], out.stdout
+        for j in joiners:
+            out, err = j.communicate(timeout=60)
+            assert j.returncode == 0, err[-2000:]
+            assert json.loads(out.strip().splitlines()[-1])["set"], out
         time.sleep(0.5)
         diag = r.h.fresh_diag()
     finally:
+        for j in joiners:
+            if j.poll() is None:
+                j.kill()
+                j.communicate()
         burner.stop()
     why = f"{diag}\n{r.driver.output()}\n{ctl.output()}"
     gaps = [(d["command_gaps"], d["command_gap_max_ms"]) for _, _, d in r.h.diag_history]
