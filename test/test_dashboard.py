@@ -6,10 +6,7 @@ from __future__ import annotations
 
 import asyncio
 import json
-import os
 import re
-import shutil
-import subprocess
 import time
 from pathlib import Path
 
@@ -158,19 +155,13 @@ def test_the_wire_against_the_running_nodes(crane):
 
 
 def _chromium() -> None:
-    """Debian's chromium, installed here when missing and root; otherwise the test skips."""
-    if CHROMIUM.exists():
-        return
-    if os.geteuid() != 0 or shutil.which("apt-get") is None:
+    """Debian's chromium, which ``scripts/setup --test`` installs when it is root with
+    apt-get (scripts/test does); otherwise the test skips and says why."""
+    if not CHROMIUM.exists():
         pytest.skip(
-            "BROWSER TEST SKIPPED: /usr/bin/chromium is missing and this is not root with "
-            "apt-get (run: sudo apt-get install -y chromium)"
+            "BROWSER TEST SKIPPED: /usr/bin/chromium is missing (scripts/test installs it "
+            "when it runs as root with apt-get; else run: sudo apt-get install -y chromium)"
         )
-    r = subprocess.run(
-        ["apt-get", "install", "-y", "chromium"], capture_output=True, text=True, timeout=900
-    )
-    if r.returncode != 0 or not CHROMIUM.exists():
-        pytest.skip(f"BROWSER TEST SKIPPED: apt-get install chromium failed: {r.stderr[-300:]}")
 
 
 def _node_value(name: str) -> object:
@@ -199,7 +190,7 @@ def _node_value(name: str) -> object:
         ctx.try_shutdown()
 
 
-@pytest.mark.timeout(900)  # room for apt-get install chromium on a fresh machine
+@pytest.mark.timeout(300)
 def test_the_page_in_a_real_browser(crane, tmp_path):
     _chromium()  # or a loud skip
     from playwright.sync_api import sync_playwright
