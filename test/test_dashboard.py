@@ -31,7 +31,7 @@ def _start(name: str, package: str, exe: str, args: list[str], folder: Path) -> 
 
 @pytest.fixture(scope="module")
 def crane(tmp_path_factory):
-    """sim (lock-step) + apdsmc + dashboard (a free port); yields the page's URL."""
+    """sim (real time) + apdsmc + dashboard (a free port); yields the page's URL."""
     folder = tmp_path_factory.mktemp("dashboard")
     testbed = ["--params-file", str(PARAMS / "testbed.yaml")]
     procs = [
@@ -43,9 +43,9 @@ def crane(tmp_path_factory):
             [*testbed, "--params-file", str(PARAMS / "table1.yaml")],
             folder,
         ),
-        # lock-step: the loop is load-independent (a real-time loop on a loaded 2-core VM
-        # can lose the crane; the picture only needs it to move)
-        _start("sim", "crane_sim", "sim", [*testbed, "-p", "mode:=lockstep"], folder),
+        # real time, as a user runs it: lock-step would step flat out for the whole module
+        # (two processes busy, at SCHED_FIFO, taking both cores from the other tests)
+        _start("sim", "crane_sim", "sim", testbed, folder),
     ]
     try:
         url = None
@@ -104,6 +104,11 @@ def _type(kind: str, **fields):
     return lambda m: m["type"] == kind and all(m.get(k) == v for k, v in fields.items())
 
 
+def _services(graph: dict) -> dict[str, list[str]]:
+    """Node name -> its services, of a ``graph`` message."""
+    return {g["node"]: g["services"] for g in graph["nodes"]}
+
+
 def test_the_wire_against_the_running_nodes(crane):
     kp = {"node": "/crane_controller", "name": "apdsmc.k_p"}
 
@@ -113,13 +118,23 @@ def test_the_wire_against_the_running_nodes(crane):
             a, b, c = Page(wa), Page(wb), Page(wc)
             table = await a.until(_type("parameters", node="/crane_controller"))
             out["k_p"] = next(p for p in table["params"] if p["name"] == "apdsmc.k_p")
-            out["graph"] = await a.until(lambda m: m["type"] == "graph" and len(m["nodes"]) >= 2)
+            # the services of a node are discovered after the node itself (seconds under
+            # load): the page gets them with a later look at the graph
+            await a.until(
+                lambda m: (
+                    m["type"] == "graph"
+                    and "kick" in _services(m).get("/crane_sim", ())
+                    and "reset" in _services(m).get("/crane_controller", ())
+                )
+            )
             for page in (a, b, c):  # three pages at once, each with live states
                 await page.until(lambda m: m["type"] == "state" and m["x"] is not None)
             mark, t0 = len(b.seen), time.monotonic()
             await b.until(lambda m: time.monotonic() - t0 > 2.0, since=mark)
-            states = sum(m["type"] == "state" for m in b.seen[mark:])
-            out["rate"] = states / (time.monotonic() - t0)
+            # per second of the plant's time (real time): a late read of the socket
+            # bunches the arrivals, not the stamps
+            ts = [m["t"] for m in b.seen[mark:] if m["type"] == "state"]
+            out["rate"] = (len(ts) - 1) / (ts[-1] - ts[0])
             out["error"] = await a.until(_type("error"), await a.send("{not json"))
             mark_c = len(c.seen)
             i = await a.send({"type": "set_parameter", **kp, "value": 45})
@@ -142,9 +157,7 @@ def test_the_wire_against_the_running_nodes(crane):
 
     out = asyncio.run(go())
     assert out["k_p"]["unit"] == "N/m" and (out["k_p"]["min"], out["k_p"]["max"]) == (0.0, 1e4)
-    services = {g["node"]: g["services"] for g in out["graph"]["nodes"]}
-    assert "kick" in services["/crane_sim"] and "reset" in services["/crane_controller"]
-    assert 0 < out["rate"] <= 60.0 * 1.2, out["rate"]  # <= 60 msg/s (a pause may bunch some)
+    assert 0 < out["rate"] <= 60.0 * 1.2, out["rate"]  # <= 60 a second (the 1 kHz decimated)
     assert "malformed JSON" in out["error"]["reason"]
     assert out["ok"]["successful"] and out["seen_by_c"]["value"] == 45.0
     assert not out["refused"]["successful"] and "out of range" in out["refused"]["reason"]
