@@ -83,8 +83,10 @@ def test_the_schema_is_the_crane_params_fields_with_the_models_ranges_then_the_s
         "lockstep_steps",
         "start_min_subscribers",
         "lockstep_min_subscribers",
+        "start_paused",
         "realtime_priority",
     ]
+    assert kinds["start_paused"] == "bool"
 
 
 # --- SampleClock: stamps and realtime deadlines --------------------------------------------

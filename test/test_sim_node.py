@@ -358,3 +358,26 @@ def test_realtime_with_start_min_subscribers_waits_for_its_reader_before_the_fir
         assert first == PlantState(0.0, 0.1, 0.0, 0.0)
     else:
         assert first != PlantState(0.0, 0.1, 0.0, 0.0), "the reader came late: samples missed"
+
+
+@pytest.mark.parametrize("mode", ["realtime", "lockstep"])
+def test_a_paused_simulator_sends_nothing_until_start_then_its_first_sample_is_the_initial_state(
+    start_node, probe, mode
+):
+    initial = PlantState(0.0, 0.1, 0.0, 0.0)
+    start_node(
+        "crane_sim", "sim", "-p", "start_paused:=true", "-p", f"mode:={mode}",
+        "-p", "initial_x_dot:=0.1", "-p", "lockstep_min_subscribers:=1",
+        "-p", "start_min_subscribers:=1",  # its own rule: our reader matched on its side
+    )  # fmt: skip
+    p = probe(answer=(lambda k: 0.0) if mode == "lockstep" else None)
+    # matched and spun well past the simulator's own start rules: still paused
+    assert p.spin_until(lambda: p.node.count_publishers("/joint_states") >= 1, 30.0)
+    p.spin_for(1.0)
+    assert p.states == []
+    r = p.call_trigger("/crane_sim/start")
+    assert r.success and r.message == "released: the plant starts"
+    p.wait_for_states(100)
+    assert state_of(p.states[0][1]) == initial
+    r = p.call_trigger("/crane_sim/start")  # idempotent: a caller may ask again
+    assert r.success and "already" in r.message

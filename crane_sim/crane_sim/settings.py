@@ -115,6 +115,11 @@ SETTINGS: Schema = (
         "lockstep: joint_states subscribers to wait for before state 0", 0, 100,
         read_only=True,
     ),
+    Param(
+        "start_paused", False, "",
+        "wait for ~/start (std_srvs/Trigger) before the first sample: a launcher may start "
+        "every process at once and the plant when the graph is ready", read_only=True,
+    ),
     priority_param("the simulator's"),
 )  # fmt: skip
 """The simulator's parameters beside the physical ones."""

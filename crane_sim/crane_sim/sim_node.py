@@ -27,6 +27,10 @@ Modes (parameter ``mode``, read-only; the details are in ``docs/sim.md``)
     subscribers and a force_command publisher are matched (plus a short settling time), runs
     as fast as the controller answers, and after ``lockstep_steps`` steps (0 = no limit) sets
     :attr:`CraneSimNode.finished` so the process exits.
+
+With ``start_paused`` (either mode) the plant sends nothing until ``~/start`` is called:
+``scripts/experiment`` starts the three processes at once and releases the plant when the
+logger and the controller are on the graph.
 """
 
 from __future__ import annotations
@@ -129,6 +133,8 @@ class CraneSimNode(Node):
             self._force_poll = PolledSubscription(self, Float64, FORCE_COMMAND, CONTROL_QOS)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(Trigger, "~/kick", self._on_kick)
+        self._released = not v["start_paused"]  # ~/start releases a paused plant
+        self.create_service(Trigger, "~/start", self._on_start)
 
         # stamps (both modes) and deadlines (realtime; its time base is set by the first tick)
         self._samples = SampleClock(
@@ -235,6 +241,8 @@ class CraneSimNode(Node):
         if not clock.started:
             # A sample sent before a reader has matched never reaches it: the logger whose
             # subscription matched late would miss the run's first records' plant samples.
+            if not self._released:
+                return now + START_POLL_NS
             wanted = int(self._values["start_min_subscribers"])
             if wanted and not self._match_gate.update(
                 self._js_pub.get_subscription_count() >= wanted, now * 1e-9
@@ -262,7 +270,9 @@ class CraneSimNode(Node):
 
     def _lockstep_poll(self) -> None:
         matched = (
-            self._js_pub.get_subscription_count() >= int(self._values["lockstep_min_subscribers"])
+            self._released
+            and self._js_pub.get_subscription_count()
+            >= int(self._values["lockstep_min_subscribers"])
             and self._force_sub.get_publisher_count() >= 1
         )
         if not self._match_gate.update(matched, time.monotonic()):
@@ -311,6 +321,18 @@ class CraneSimNode(Node):
             f"theta_dot = {s.theta_dot:g} rad/s; plant time restarts at 0 s"
         )
         self.get_logger().info(response.message)
+        return response
+
+    def _on_start(self, request: Trigger.Request, response: Trigger.Response):
+        """Releases a plant started with ``start_paused`` (idempotent: a caller whose
+        response was lost may ask again). Its own start rules (the subscribers) still apply."""
+        response.success = True
+        if self._released:
+            response.message = "not paused: the plant was released already"
+        else:
+            self._released = True
+            response.message = "released: the plant starts"
+            self.get_logger().info(response.message)
         return response
 
     def _on_kick(self, request: Trigger.Request, response: Trigger.Response):

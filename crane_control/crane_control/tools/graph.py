@@ -4,8 +4,9 @@ whether another run's nodes are already on the domain (rclpy, imported when used
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
-from crane_control.tools.procs import Proc, exit_reason
+from crane_control.tools.procs import Proc, ended
 from crane_msgs_py.topics import CONTROLLER_STATE, FORCE_COMMAND, JOINT_STATES
 
 DISCOVERY_WINDOW_S = 4.0
@@ -111,6 +112,39 @@ class Graph:
                 return found
             time.sleep(0.05)  # the graph is updated by the middleware's own threads
 
+    def trigger(
+        self, service: str, timeout: float, gone: Callable[[], str], attempt: float = 2.0
+    ) -> str:
+        """Call the std_srvs/Trigger ``service`` of an idempotent kind (``/crane_sim/start``),
+        asked again every ``attempt`` seconds while no response comes (a response can be
+        lost while the server's reply writer has not matched this new client); "" once it
+        succeeded, else the reason (``gone()``'s, when it names one while waiting: a
+        process that ended)."""
+        from std_srvs.srv import Trigger
+
+        client = self.node.create_client(Trigger, service)
+        deadline = time.monotonic() + timeout
+        try:
+            while not client.service_is_ready():
+                why = gone()
+                if why:
+                    return why
+                if time.monotonic() >= deadline:
+                    return f"{service} did not appear within {timeout:.0f} s"
+                self.spin(0.05)
+            while time.monotonic() < deadline:
+                fut = client.call_async(Trigger.Request())
+                end = min(deadline, time.monotonic() + attempt)
+                while not fut.done() and time.monotonic() < end:
+                    self.spin(0.02)
+                if fut.done():
+                    r = fut.result()
+                    return "" if r.success else f"{service} refused: {r.message}"
+                client.remove_pending_request(fut)
+            return f"{service} did not answer within {timeout:.0f} s"
+        finally:
+            self.node.destroy_client(client)
+
     def close(self) -> None:
         self._ctx.try_shutdown()
 
@@ -129,8 +163,8 @@ def wait_for_graph(graph: Graph, procs: list[Proc], timeout: float) -> str:
             # the graph is what this process sees; give the nodes' own matching a moment
             time.sleep(MATCH_SETTLE_S)
             return ""
-        for p in procs:
-            if not p.alive():
-                return exit_reason(p, "during start-up")
+        why = ended(procs)
+        if why:
+            return why
         graph.spin(0.05)
     return f"the logger and the controller did not appear within {timeout:.0f} s"

@@ -83,6 +83,11 @@ def exit_reason(p: Proc, when: str) -> str:
     return f"{p.name} exited {when} (status {p.p.returncode}): {why}"
 
 
+def ended(procs: list[Proc], when: str = "during start-up") -> str:
+    """:func:`exit_reason` of the first of ``procs`` that has exited, or ""."""
+    return next((exit_reason(p, when) for p in procs if not p.alive()), "")
+
+
 def wait_for(pred: Callable[[], bool], timeout: float, procs: list[Proc], what: str) -> None:
     """Wait until ``pred()`` holds; RuntimeError when one of ``procs`` exits first (with
     its log's tail) or after ``timeout`` seconds."""
