@@ -139,6 +139,8 @@ def run_suite(
     simulator and the controller get their ``realtime_priority`` from ``rt``."""
     run = out / f"suite-{variant}-run"
     extra = VARIANTS[variant]
+    if "bringup" in extra:  # the in-process suite of the phase ``inprocess``
+        return run_suite_inprocess(out, duration, mover, rt, extra["bringup"], variant)
     testbed = ["--params-file", str(PARAMS / TESTBED_FILE)]
     table1 = ["--params-file", str(PARAMS / GAINS_FILE)]
     prio = ["-p", f"realtime_priority:={rt}"]
@@ -200,8 +202,15 @@ def run_suite(
     return suite_result(sim.log, run, win, rcs, mover.moves)
 
 
-def run_suite_inprocess(out: Path, duration: float, mover: TargetMover, rt: int = 0) -> dict:
-    run = out / "inprocess-run"
+def run_suite_inprocess(
+    out: Path,
+    duration: float,
+    mover: TargetMover,
+    rt: int = 0,
+    extra: list[str] | tuple[str, ...] = (),
+    tag: str = "",
+) -> dict:
+    run = out / f"inprocess{'-' + tag if tag else ''}-run"
     bringup = Proc(
         "bringup",
         [
@@ -217,8 +226,9 @@ def run_suite_inprocess(out: Path, duration: float, mover: TargetMover, rt: int 
             f"crane_logger:output_dir:={run}",
             "-p",
             f"realtime_priority:={rt}",
+            *extra,
         ],
-        out / "inprocess-bringup.log",
+        out / f"inprocess{'-' + tag if tag else ''}-bringup.log",
     )
     try:
         wait_for(

@@ -26,5 +26,5 @@ def test_the_table_gives_median_and_spread_per_variant():
 
 def test_every_variant_changes_only_process_arguments():
     for extra in VARIANTS.values():
-        assert set(extra) <= {"controller", "sim", "logger", "compose"}
+        assert set(extra) <= {"controller", "sim", "logger", "compose", "bringup"}
         assert all(isinstance(a, str) for args in extra.values() for a in args)

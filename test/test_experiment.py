@@ -15,6 +15,7 @@ import time
 
 import pandas as pd
 import pytest
+import yaml
 
 from crane_control.metrics import METRIC_KEYS
 from crane_msgs_py.runtime.childproc import die_with_parent
@@ -171,6 +172,9 @@ def test_the_in_process_bringup_gives_the_same_lockstep_run(tmp_path):
     tr = simulate(LAWS["apdsmc"](), duration=3.0)
     assert max(abs(df["x_m"].to_numpy() - tr.x[:3000])) < 1e-9
     assert max(abs(df["force_n"].to_numpy() - tr.force[:3000])) < 1e-9
+    # its logger flushes on the loop's thread: every 10 ms, not its own 0.1 s
+    snapshot = yaml.safe_load((out / "params.yaml").read_text())
+    assert snapshot["/crane_logger"]["ros__parameters"]["flush_period"] == 0.01
 
 
 # --- two runs, one domain ------------------------------------------------------------------

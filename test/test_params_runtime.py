@@ -168,6 +168,29 @@ def test_every_declared_parameter_is_the_schemas_with_its_descriptor_and_default
         n.destroy_node()
 
 
+def test_the_bringups_logger_flushes_every_10_ms_unless_its_params_say_otherwise(
+    ros_context, context_with_args, tmp_path
+):
+    from crane_control.bringup import FLUSH_PERIOD_S
+
+    out = [Parameter("output_dir", value=str(tmp_path / "a"))]
+    own = CraneLogger(context=ros_context, parameter_overrides=out, flush_period=FLUSH_PERIOD_S)
+    ctx = context_with_args("-p", "crane_logger:flush_period:=0.5")
+    told = CraneLogger(
+        context=ctx,
+        parameter_overrides=[Parameter("output_dir", value=str(tmp_path / "b"))],
+        flush_period=FLUSH_PERIOD_S,
+    )
+    try:
+        assert own.get_parameter("flush_period").value == FLUSH_PERIOD_S
+        assert own.event_latency_ns == 10_000_000  # its drains follow
+        assert told.get_parameter("flush_period").value == 0.5
+    finally:
+        for n in (own, told):
+            n.on_shutdown()
+            n.destroy_node()
+
+
 @pytest.mark.parametrize(
     "package, executable, extra, text, words",
     [

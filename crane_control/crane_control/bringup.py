@@ -10,7 +10,8 @@ runs while publishing still works, in reverse order (the simulator publishes its
 0 N state, the controller its zero force, then the logger closes its run folder; in this
 one thread the logger does not see those two last messages), and the process exits 0.
 The logger's ``duration`` ends the run as it does for ``scripts/experiment``
-(``scripts/experiment --in-process`` runs this module).
+(``scripts/experiment --in-process`` runs this module); its ``flush_period`` defaults to
+:data:`FLUSH_PERIOD_S` here, since its flushes run on the loop's thread.
 
 Why: the nodes then exchange every message inside one Fast DDS participant on one thread,
 so a control step costs about a tenth of the thread wake-ups of three processes (which is
@@ -41,11 +42,21 @@ from crane_control.logger_node import CraneLogger
 from crane_msgs_py.runtime.executor import run_nodes
 from crane_sim.sim_node import CraneSimNode
 
+FLUSH_PERIOD_S = 0.01
+"""The logger's default ``flush_period`` here [s] (its own: 0.1 s). On the loop's one thread
+a flush of 100 ms of rows delays the next step by milliseconds (timer lateness p99 3.6 ms,
+1.06 % missed updates); ten times smaller flushes keep it at 110 µs and 0.19 % for 5 points
+more CPU (A/B in docs/performance.md)."""
+
 
 def factories(default_law: str = "apdsmc") -> list:
     """The node factories in start order: logger and controller first, the plant last (so
     the first samples find a controller, as ``scripts/experiment`` starts them)."""
-    return [CraneLogger, lambda: ControllerNode(default_law=default_law), CraneSimNode]
+    return [
+        lambda: CraneLogger(flush_period=FLUSH_PERIOD_S),
+        lambda: ControllerNode(default_law=default_law),
+        CraneSimNode,
+    ]
 
 
 def main(args: Sequence[str] | None = None) -> int:

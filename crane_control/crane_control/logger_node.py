@@ -19,7 +19,7 @@ import signal
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterEvent
@@ -99,11 +99,19 @@ class CraneLogger(Node):
     shape the run folder, set them at start).
     """
 
-    def __init__(self, **kwargs) -> None:
+    def __init__(self, flush_period: float | None = None, **kwargs) -> None:
+        """``flush_period``: this instance's default of the parameter (the in-process
+        bringup's; a params file or ``-p`` still sets it)."""
         super().__init__(NODE_NAME, **kwargs)
         self.params = LiveParameters(self, validate=lambda _v: "", apply=lambda _v: None)
         p = self.params
-        p.declare_schema(SCHEMA)
+        p.declare_schema(
+            SCHEMA
+            if flush_period is None
+            else tuple(
+                replace(q, default=flush_period) if q.name == "flush_period" else q for q in SCHEMA
+            )
+        )
         p.refuse_unknown_overrides()  # before the run folder is created
         folder = str(p.get("output_dir")) or str(default_run_folder())
         try:

@@ -17,21 +17,29 @@ VARIANTS: dict[str, dict[str, list[str]]] = {
     "batch10": {"controller": ["-p", "record_batch:=10"]},
     "rt0": {"controller": ["-p", "realtime_priority:=0"], "sim": ["-p", "realtime_priority:=0"]},
     "composed": {"compose": ["-p", "crane_controller:record_batch:=10"]},
+    "inproc": {"bringup": []},
+    "inproc_flush10": {"bringup": ["-p", "crane_logger:flush_period:=0.01"]},
+    "inproc_flush5": {"bringup": ["-p", "crane_logger:flush_period:=0.005"]},
 }
 """Extra ``--ros-args`` per process of each variant. ``base``: the defaults (one record per
 message, the loop's processes at their default ``realtime_priority``); ``batch10``: ten
 records per controller_state message; ``rt0``: the simulator and the controller under
 normal scheduling; ``composed``: simulator + controller in one process
-(``python -m crane_control.compose sim``, ten records per message) and the logger."""
+(``python -m crane_control.compose sim``, ten records per message) and the logger;
+``inproc``: the three nodes on one executor (the phase ``inprocess``), ``inproc_flush10``
+the same with the logger writing every 10 ms instead of 100 ms (smaller flushes on the
+loop's one thread)."""
 
 FIGURES = (
     ("missed_pct", "missed [%]", 2),
     ("rtt_p50_us", "RTT p50 [µs]", 0),
     ("rtt_p99_us", "RTT p99 [µs]", 0),
+    ("late_p99_us", "timer lateness p99 [µs]", 0),
     ("cpu_pct.sim", "CPU sim [%]", 1),
     ("cpu_pct.controller", "CPU controller [%]", 1),
     ("cpu_pct.composed", "CPU sim + controller, one process [%]", 1),
     ("cpu_pct.logger", "CPU logger [%]", 1),
+    ("cpu_pct.total", "CPU, the one process of the bringup [%]", 1),
     ("wakeups_per_s.controller", "wake-ups/s controller", 0),
     ("wakeups_per_s.logger", "wake-ups/s logger", 0),
     ("logger_lost", "logger lost records", 0),
