@@ -18,7 +18,10 @@ MAX_FORCE = DriverConfig().max_force
 
 
 def _rig(tmp_path, start_node, ros_context, rate: float, burst: int, *driver: str):
-    tb = Testbed(tmp_path, (), False)
+    # The board's emulator above the driver's priority, as in the joiners' test: a board is
+    # hardware of its own, and starved (the other worker's busy process) its confirmation of
+    # ARM came later than the driver's ARM_CONFIRM_TIMEOUT (250 ms)
+    tb = Testbed(tmp_path, ("--realtime-priority", "60"), False)
     m = UdpMangler(tb.info["udp_port"], rate, seed=1, burst=burst).start()
     link = ("-p", "transport:=udp", "-p", f"udp_port:={m.port}")
     drv = start_node("crane_control", "driver", *link, *AUTOSTART, *driver)
@@ -46,6 +49,9 @@ def test_two_percent_mangled_both_ways_still_brings_apdsmc_to_the_target(
         ctl = start_node("crane_control", "apdsmc", "-p", "max_gap:=0.2")
         assert wait_for(lambda: h.lc.get_state() == "inactive", 30.0), drv.output()
         assert wait_for(lambda: h.arm()[0], 30.0, 0.2), f"{drv.output()}\n{ctl.output()}"
+        # accepted is "ARM sent"; the board arms once a copy of the frame gets through
+        # (the driver resends it until confirmed): only then is a disarm a failure
+        assert wait_for(lambda: tb.status()["armed"], 5.0), f"{m.counts}\n{drv.output()}"
 
         def arrived() -> bool:
             st = tb.status()

@@ -586,6 +586,9 @@ def _arm_once_commands_flow(r: Rig, ctl: NodeProcess) -> None:
             break
         time.sleep(0.2)
     assert ok, f"{msg}\n{ctl.output()}"
+    # accepted is "ARM sent": the board arms when the frame arrives (the driver resends it
+    # until the board confirms, and faults after ARM_CONFIRM_TIMEOUT)
+    assert wait_for(lambda: r.tb.status()["armed"], 5.0), r.driver.output()
 
 
 @pytest.mark.slow
