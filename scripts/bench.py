@@ -146,7 +146,13 @@ def run_suite(
     prio = ["-p", f"realtime_priority:={rt}"]
     logger = Proc(
         "logger",
-        [executable(INSTALL, "crane_control", "logger"), "--ros-args", "-p", f"output_dir:={run}"],
+        [
+            executable(INSTALL, "crane_control", "logger"),
+            "--ros-args",
+            "-p",
+            f"output_dir:={run}",
+            *extra.get("logger", []),
+        ],
         out / f"suite-{variant}-logger.log",
     )
     if "compose" in extra:
