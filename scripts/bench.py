@@ -216,7 +216,8 @@ def run_suite_inprocess(
     extra: list[str] | tuple[str, ...] = (),
     tag: str = "",
 ) -> dict:
-    run = out / f"inprocess{'-' + tag if tag else ''}-run"
+    name = f"inprocess-{tag}" if tag else "inprocess"
+    run = out / f"{name}-run"
     bringup = Proc(
         "bringup",
         [
@@ -234,7 +235,7 @@ def run_suite_inprocess(
             f"realtime_priority:={rt}",
             *extra,
         ],
-        out / f"inprocess{'-' + tag if tag else ''}-bringup.log",
+        out / f"{name}-bringup.log",
     )
     try:
         wait_for(

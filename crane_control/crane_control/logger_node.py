@@ -19,7 +19,7 @@ import signal
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterEvent
@@ -34,7 +34,7 @@ from std_msgs.msg import Float64MultiArray
 from crane_control.csvlog.files import RunFolderError, default_run_folder
 from crane_control.csvlog.paramlog import ParamHistory, params_yaml
 from crane_control.csvlog.runlog import RunLog
-from crane_control.csvlog.settings import NODE_NAME, SCHEMA
+from crane_control.csvlog.settings import NODE_NAME, schema
 from crane_control.laws import LAW_NAMES
 from crane_msgs_py.cdr import joint_state_stamp
 from crane_msgs_py.controller_state import CONTROLLER_STATE_HEADER, RecordDecoder
@@ -105,13 +105,7 @@ class CraneLogger(Node):
         super().__init__(NODE_NAME, **kwargs)
         self.params = LiveParameters(self, validate=lambda _v: "", apply=lambda _v: None)
         p = self.params
-        p.declare_schema(
-            SCHEMA
-            if flush_period is None
-            else tuple(
-                replace(q, default=flush_period) if q.name == "flush_period" else q for q in SCHEMA
-            )
-        )
+        p.declare_schema(schema(flush_period))
         p.refuse_unknown_overrides()  # before the run folder is created
         folder = str(p.get("output_dir")) or str(default_run_folder())
         try:

@@ -10,6 +10,8 @@ of ``docs/logger.md``.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from crane_msgs_py.runtime.schema import Param, Schema
 
 NODE_NAME = "crane_logger"
@@ -81,6 +83,16 @@ SCHEMA: Schema = (
     ),
 )
 """Every parameter of the ``crane_logger`` node, in the order it declares them."""
+
+
+def schema(flush_period: float | None = None) -> Schema:
+    """:data:`SCHEMA`, with ``flush_period`` as that parameter's default when given (the
+    in-process bringup's; a params file or ``-p`` still sets it)."""
+    if flush_period is None:
+        return SCHEMA
+    return tuple(
+        replace(p, default=flush_period) if p.name == "flush_period" else p for p in SCHEMA
+    )
 
 
 def parameter_names() -> frozenset[str]:
