@@ -7,6 +7,7 @@ import time
 from collections.abc import Callable
 
 from crane_control.tools.procs import Proc, ended
+from crane_control.tools.service_call import one_attempt
 from crane_msgs_py.topics import CONTROLLER_STATE, FORCE_COMMAND, JOINT_STATES
 
 DISCOVERY_WINDOW_S = 4.0
@@ -112,13 +113,10 @@ class Graph:
                 return found
             time.sleep(0.05)  # the graph is updated by the middleware's own threads
 
-    def trigger(
-        self, service: str, timeout: float, gone: Callable[[], str], attempt: float = 2.0
-    ) -> str:
+    def trigger(self, service: str, timeout: float, gone: Callable[[], str]) -> str:
         """Call the std_srvs/Trigger ``service`` of an idempotent kind (``/crane_sim/start``),
-        asked again every ``attempt`` seconds while no response comes (a response can be
-        lost while the server's reply writer has not matched this new client); "" once it
-        succeeded, else the reason (``gone()``'s, when it names one while waiting: a
+        asked again while no response comes (:func:`.service_call.one_attempt`); "" once
+        it succeeded, else the reason (``gone()``'s, when it names one while waiting: a
         process that ended)."""
         from std_srvs.srv import Trigger
 
@@ -133,14 +131,9 @@ class Graph:
                     return f"{service} did not appear within {timeout:.0f} s"
                 self.spin(0.05)
             while time.monotonic() < deadline:
-                fut = client.call_async(Trigger.Request())
-                end = min(deadline, time.monotonic() + attempt)
-                while not fut.done() and time.monotonic() < end:
-                    self.spin(0.02)
-                if fut.done():
-                    r = fut.result()
+                r = one_attempt(client, Trigger.Request(), deadline, lambda: self.spin(0.02))
+                if r is not None:
                     return "" if r.success else f"{service} refused: {r.message}"
-                client.remove_pending_request(fut)
             return f"{service} did not answer within {timeout:.0f} s"
         finally:
             self.node.destroy_client(client)

@@ -10,6 +10,8 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
+from crane_control.tools.service_call import one_attempt
+
 DRIVER = "/crane_driver"
 
 
@@ -21,10 +23,6 @@ TARGET_STATE = {
     "shutdown": "finalized",
 }
 """Where each transition ends when it succeeds."""
-
-ATTEMPT_S = 2.0
-"""How long one request waits for its response before it is asked again [s]: a response can
-be lost when the server's reply writer has not yet matched a newly discovered client."""
 
 
 class LifecycleClient:
@@ -43,14 +41,7 @@ class LifecycleClient:
         left = deadline - time.monotonic()
         if not client.wait_for_service(timeout_sec=max(left, 0.0)):
             raise TimeoutError(f"{client.srv_name} not available")
-        fut = client.call_async(request)
-        end = min(deadline, time.monotonic() + ATTEMPT_S)
-        while not fut.done() and time.monotonic() < end:
-            time.sleep(0.005)
-        if not fut.done():
-            client.remove_pending_request(fut)
-            return None
-        return fut.result()
+        return one_attempt(client, request, deadline, lambda: time.sleep(0.005))
 
     def get_state(self) -> str:
         """The node's state label: ``unconfigured``, ``inactive``, ``active``, ``finalized``
