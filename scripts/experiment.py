@@ -24,7 +24,7 @@ from crane_control.laws import LAWS
 from crane_control.scenarios import CASES, GAINS_FILE, TESTBED_FILE
 from crane_control.tools.checkout import INSTALL, PARAMS, ROOT
 from crane_control.tools.graph import DISCOVERY_WINDOW_S, Graph, wait_for_graph
-from crane_control.tools.procs import Proc, ended, executable, exit_reason
+from crane_control.tools.procs import Proc, executable, exit_reason
 from crane_control.tools.runs import (
     StartError,
     check_out,
@@ -115,9 +115,6 @@ def check_params_files(paths: list[Path]) -> list[str]:
 
     return [f"--params {e}" for e in check_files(paths)]
 
-
-SIM_START = "/crane_sim/start"
-"""The simulator's service that releases a plant started with ``start_paused``."""
 
 GRAPH_TIMEOUT_S = 60.0
 """Longest wait for the logger and the controller to appear on the ROS graph [s]."""
@@ -225,9 +222,8 @@ def run_nodes(
     rcs: dict[str, int] = {}
     interrupted = False
     try:
-        # All three at once, the plant paused (start_paused): it is released once the
-        # logger and the controller are on the graph, so sim time ~ log time, the first
-        # samples already find a controller, and the simulator's start-up overlaps theirs.
+        # Logger and controller first, the plant last, so sim time ~ log time and the
+        # first samples already find a controller.
         logger = Proc(
             "logger",
             [
@@ -254,7 +250,12 @@ def run_nodes(
             node_logs / "controller.log",
         )
         procs.append(controller)
-        sim_extra = ["-p", f"mode:={mode}", "-p", "start_paused:=true"]
+        reason = wait_for_graph(graph, [logger, controller], timeout=GRAPH_TIMEOUT_S)
+        if reason:
+            bad = [p for p in procs if not p.alive() and p.p.returncode == 2]
+            raise StartError(reason, 2 if bad else 1)
+        graph.close()  # not needed any more: one participant less during the run
+        sim_extra = ["-p", f"mode:={mode}"]
         if a.lockstep:
             # Wait for the controller and the logger (both subscribe joint_states), so the
             # first record is logged too.
@@ -275,13 +276,6 @@ def run_nodes(
             node_logs / "sim.log",
         )
         procs.append(sim)
-        reason = wait_for_graph(graph, procs, timeout=GRAPH_TIMEOUT_S) or graph.trigger(
-            SIM_START, GRAPH_TIMEOUT_S, lambda: ended(procs)
-        )
-        if reason:
-            bad = [p for p in procs if not p.alive() and p.p.returncode == 2]
-            raise StartError(reason, 2 if bad else 1)
-        graph.close()  # not needed any more: one participant less during the run
         started.append(True)
 
         # The logger ends the run: with duration:=D it writes the steps with time_s < D
