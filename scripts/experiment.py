@@ -256,14 +256,12 @@ def run_nodes(
             raise StartError(reason, 2 if bad else 1)
         graph.close()  # not needed any more: one participant less during the run
         sim_extra = ["-p", f"mode:={mode}"]
+        # The logger's reader is matched to the controller's records by now
+        # (wait_for_graph); the plant waits for the controller's reader of its samples.
         if a.lockstep:
-            # Wait for the controller and the logger (both subscribe joint_states), so the
-            # first record is logged too.
-            sim_extra += ["-p", f"lockstep_steps:={steps}", "-p", "lockstep_min_subscribers:=2"]
+            sim_extra += ["-p", f"lockstep_steps:={steps}", "-p", "lockstep_min_subscribers:=1"]
         else:
-            # Real time waits for the same two readers: a sample sent before the logger's
-            # subscription has matched never reaches it.
-            sim_extra += ["-p", "start_min_subscribers:=2"]
+            sim_extra += ["-p", "start_min_subscribers:=1"]
         sim = Proc(
             "sim",
             [
@@ -334,12 +332,12 @@ def run_in_process(
             "-p",
             f"crane_sim:lockstep_steps:={steps + 50}",
             "-p",
-            "crane_sim:lockstep_min_subscribers:=2",
+            "crane_sim:lockstep_min_subscribers:=1",
             *lockstep_priority(a, "crane_sim:"),
             *lockstep_priority(a, "crane_controller:"),
         ]
     else:
-        argv += ["-p", "crane_sim:start_min_subscribers:=2"]
+        argv += ["-p", "crane_sim:start_min_subscribers:=1"]
     graph.close()
     # One process: its plant runs as soon as its nodes are up.
     proc = Proc("bringup", argv, node_logs / "bringup.log")

@@ -27,9 +27,12 @@ def test_sim_and_controller_composed_in_lockstep_are_the_pure_model(start_node, 
     from crane_control.simulate import simulate
 
     run = tmp_path / "run"
+    # plant_samples: the logger reads the plant's samples too, so the plant's gate of two
+    # readers below waits for it
     logger = start_node(
-        "crane_control", "logger", "-p", f"output_dir:={run}", "-p", f"duration:={STEPS / 1e3}"
-    )
+        "crane_control", "logger", "-p", f"output_dir:={run}", "-p", f"duration:={STEPS / 1e3}",
+        "-p", "plant_samples:=true",
+    )  # fmt: skip
     composed = NodeProcess(
         [
             sys.executable, "-m", "crane_control.compose", "sim", "--ros-args",

@@ -29,6 +29,7 @@ from crane_control.csvlog.paramlog import (
     params_yaml,
 )
 from crane_control.csvlog.runlog import RunLog
+from crane_control.csvlog.samplecount import ControllerSampleCount
 from crane_control.csvlog.seqtrack import SeqTracker
 from crane_control.csvlog.settings import SCHEMA as LOGGER_SCHEMA
 from crane_control.laws import LAW_IDS, LAW_NAMES
@@ -40,10 +41,13 @@ LQR = HEADER
 T0 = 1_700_000_000.0
 
 
-def record(i, labels=APDSMC, seq=None, stamp=None, law="apdsmc"):
-    """Values of a synthetic record number i (1 kHz stamps from T0)."""
+def record(i, labels=APDSMC, seq=None, stamp=None, law="apdsmc", samples=None):
+    """Values of a synthetic record number i (1 kHz stamps from T0); ``samples``: the
+    controller's sample count (default: it answered every sample, seq + 1)."""
     st = T0 + i * 1e-3 if stamp is None else stamp
-    vals = [st, float(i if seq is None else seq), float(LAW_IDS[law]), 0.6 * i / (i + 100.0)]
+    seq = i if seq is None else seq
+    samples = seq + 1 if samples is None else samples
+    vals = [st, float(seq), float(samples), float(LAW_IDS[law]), 0.6 * i / (i + 100.0)]
     vals += [0.1 + i * 1e-4, -0.02 * math.sin(i / 50), 0.3, 0.6, 12.5 + i, 12.5 + i, 0.0]
     vals += [0.001 * k * i + 1.0 / 3.0 for k in range(len(labels) - len(HEADER))]
     return tuple(vals)
@@ -58,6 +62,7 @@ def test_columns_have_units_time_first_and_the_law_name_instead_of_its_id():
         "time_s",
         "stamp_s",
         "seq",
+        "samples",
         "x_m",
         "x_dot_mps",
         "theta_rad",
@@ -105,7 +110,8 @@ def test_rows_round_trip_through_pandas_exactly_including_non_finite_values():
     r = df.iloc[0]
     assert r["seq"] == 7 and df["seq"].dtype.kind == "i"
     assert r["law"] == "apdsmc"
-    assert r["x_m"] == vals[3]  # repr is the shortest exact form: bit-for-bit equal
+    assert r["samples"] == 8 and df["samples"].dtype.kind == "i"
+    assert r["x_m"] == vals[4]  # repr is the shortest exact form: bit-for-bit equal
     assert r["stamp_s"] == vals[0]
     assert math.isnan(r["P_hat_3_ns2pm2"]) and r["P_hat_2_n"] == math.inf
     assert r["P_hat_1_kg"] == 1e-300
@@ -270,6 +276,55 @@ def test_a_stopped_controller_leaves_bounded_memory_and_counts_every_sample():
     assert len(m.pending) <= 10001
 
 
+# --- samples without a record, from the records' own counters ----------------------
+
+
+@pytest.mark.parametrize(
+    "records, expect",
+    [
+        # (seq, samples) of each logged record -> (samples, without, before_first)
+        ([(0, 1), (1, 2), (2, 3)], (3, 0, 0)),  # every sample answered
+        ([(0, 1), (1, 4), (2, 5)], (5, 2, 0)),  # two samples skipped (invalid, repeated)
+        ([(0, 1), (3, 4), (4, 5)], (5, 0, 0)),  # two records lost: their samples had records
+        ([(0, 1), (3, 6)], (6, 2, 0)),  # two records lost and two samples skipped
+        ([(500, 520), (501, 521)], (2, 0, 519)),  # the logger started late
+        ([(0, 1), (1, 2), (1, 2), (2, 3)], (3, 0, 0)),  # a duplicate record
+        ([(0, 1), (1, 2), (0, 3), (1, 4)], (6, 2, 0)),  # a restart: 2 samples before its 1st
+        ([(0, 1), (1, 2), (4, 5)], (5, 0, 0)),  # restart would look like a gap: no count
+    ],
+)
+def test_samples_without_a_record_come_from_the_records_seq_and_samples(records, expect):
+    c = ControllerSampleCount()
+    for seq, samples in records:
+        c.add(seq, samples)
+    got = c.counts()
+    assert (
+        got["plant_samples"],
+        got["plant_samples_without_record"],
+        got["plant_samples_before_first_record"],
+    ) == expect
+    assert got["plant_samples_with_record"] == expect[0] - expect[1]
+    assert got["records_without_plant_sample"] is None  # not known without the samples
+
+
+def test_by_default_the_run_log_counts_skipped_samples_from_the_records_alone(tmp_path):
+    log = _log(tmp_path)  # no add_sample at all: the logger subscribes to no samples
+    samples = 0
+    for i in range(100):
+        samples += 3 if i in (40, 41) else 1  # the controller skipped 2 samples twice
+        log.add_record(APDSMC, record(i, samples=samples))
+    log.add_record(APDSMC, record(100, samples=math.nan))  # not a count: malformed
+    log.add_record(APDSMC, record(101, samples=samples + 1.5))
+    s = log.close(interrupted=False)
+    assert s["plant_samples_from"] == "controller_state"
+    assert (s["plant_samples"], s["plant_samples_without_record"]) == (104, 4)
+    assert s["malformed_records"] == 2 and "samples" in s["malformed_reason"]
+    assert s["plant_log_complete"] is True and s["plant_log_note"] == ""
+    df = pd.read_csv(tmp_path / "run" / "log.csv")
+    assert df["samples"].dtype.kind == "i" and df["samples"].iloc[-1] == 104
+    assert json.loads((tmp_path / "run" / "summary.json").read_text()) == s
+
+
 # --- the run folder ------------------------------------------------------------------
 
 
@@ -278,7 +333,7 @@ def _log(tmp_path, **kw) -> RunLog:
 
 
 def test_one_row_per_record_time_strictly_increasing_and_a_summary(tmp_path):
-    log = _log(tmp_path)
+    log = _log(tmp_path, plant_samples=True)  # pairs the plant's samples
     for i in range(250):
         log.add_sample(T0 + i * 1e-3)
         log.add_record(APDSMC, record(i))
@@ -304,7 +359,7 @@ def test_one_row_per_record_time_strictly_increasing_and_a_summary(tmp_path):
 
 
 def test_the_run_log_warns_once_when_records_came_before_the_first_plant_sample(tmp_path):
-    log = _log(tmp_path)
+    log = _log(tmp_path, plant_samples=True)  # pairs the plant's samples
     for i in range(300):
         if i >= 120:
             log.add_sample(T0 + i * 1e-3)
@@ -448,6 +503,7 @@ import resource, signal, sys, json
 sys.path[:0] = {sys.path!r}
 from test_csvlog import APDSMC, HEADER, record
 from crane_control.csvlog.runlog import RunLog
+from crane_control.csvlog.samplecount import ControllerSampleCount
 from crane_control.laws import LAW_NAMES
 signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
 resource.setrlimit(resource.RLIMIT_FSIZE, (20000, 20000))

@@ -24,7 +24,7 @@ from helpers import ROOT
 
 def test_a_state_message_names_what_the_issue_asks_from_a_real_record():
     labels = (*CONTROLLER_STATE_HEADER, "s_mps", "P_hat_1_kg", "P_hat_2_n", "f_transfer_n")
-    values = [12.5, 7, LAW_IDS["apdsmc"], 0.3, 0.1, 0.02, -0.1, 0.6, 120.0, 100.0, 1.0]
+    values = [12.5, 7, 8, LAW_IDS["apdsmc"], 0.3, 0.1, 0.02, -0.1, 0.6, 120.0, 100.0, 1.0]
     values += [0.5, 1.1, float("nan"), 0.0]
     buf = RecordEncoder(labels).encode(values)
     m = pr.state_message(*RecordDecoder().decode(buf), LAW_NAMES)

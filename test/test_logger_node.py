@@ -45,10 +45,15 @@ BASE_NS = 1_700_000_000 * 10**9
 """Stamp of sample 0 [ns]; sample i is i ms later."""
 
 
-def values_of(i: int, labels=APDSMC, seq: int | None = None, law: str = "apdsmc") -> list:
-    """The record number i as a controller would publish it (stamp_s: sample i's stamp)."""
+def values_of(
+    i: int, labels=APDSMC, seq: int | None = None, law: str = "apdsmc", samples: int | None = None
+) -> list:
+    """The record number i as a controller would publish it (stamp_s: sample i's stamp;
+    ``samples``: the samples it has received, by default i + 1)."""
     stamp = stamp_to_seconds_ns(BASE_NS + i * 1_000_000)
-    v = [stamp, float(i if seq is None else seq), float(LAW_IDS[law]), 0.6 * i / (i + 500.0)]
+    seq = i if seq is None else seq
+    samples = i + 1 if samples is None else samples
+    v = [stamp, float(seq), float(samples), float(LAW_IDS[law]), 0.6 * i / (i + 500.0)]
     v += [0.2 * math.exp(-i / 800), 0.05 * math.sin(i / 90), 0.01, 0.6, 30.0 - i / 100, 29.5, 1.0]
     v += [k + i / 7.0 for k in range(len(labels) - len(CONTROLLER_STATE_HEADER))]
     return v
@@ -74,12 +79,16 @@ class Feeder:
         self.encoders: dict[tuple[str, ...], RecordEncoder] = {}
         self.jw = JointStateWriter()
         self.published = 0
+        self.samples_sent = 0  # what the records' samples entry counts
         self.last_i = -1
 
-    def wait_for(self, proc: NodeProcess, timeout: float = 20.0) -> None:
+    def wait_for(self, proc: NodeProcess, timeout: float = 20.0, samples: bool = False) -> None:
+        """Until the logger's readers are matched (``samples``: its plant_samples reader too)."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            if self.records.get_subscription_count() and self.samples.get_subscription_count():
+            if self.records.get_subscription_count() and (
+                not samples or self.samples.get_subscription_count()
+            ):
                 # That is the publishers' side of the match; the logger's readers may match
                 # a moment later: a loaded machine lost samples 300-302 of a run so
                 # (scripts/experiment waits as long)
@@ -92,11 +101,12 @@ class Feeder:
     def step(self, i, labels=APDSMC, seq=None, law="apdsmc", record=True, sample=True):
         if sample:
             self.samples.publish(self.jw.write(BASE_NS + i * 1_000_000, 0.0, 0.0, 0.0, 0.0, 0.0))
+            self.samples_sent += 1
         if record:
             enc = self.encoders.get(labels)
             if enc is None:
                 enc = self.encoders[labels] = RecordEncoder(labels)
-            self.records.publish(enc.encode(values_of(i, labels, seq, law)))
+            self.records.publish(enc.encode(values_of(i, labels, seq, law, self.samples_sent)))
             self.published += 1
         self.last_i = i
 
@@ -155,13 +165,14 @@ def summary(run: Path) -> dict:
 # --- rows, columns, accounting ----------------------------------------------------------
 
 
+@pytest.mark.parametrize("plant_samples", [False, True], ids=["from_records", "paired"])
 def test_one_row_per_published_record_with_units_and_increasing_time(
-    start_node, ros_context, tmp_path
+    start_node, ros_context, tmp_path, plant_samples
 ):
     run = tmp_path / "run"
-    proc = start_logger(start_node, run)
+    proc = start_logger(start_node, run, f"plant_samples:={str(plant_samples).lower()}")
     f = Feeder(ros_context)
-    f.wait_for(proc)
+    f.wait_for(proc, samples=plant_samples)
     n = 1500
     unanswered = {200, 201, 777, 1300, 1499}  # samples the "controller" did not answer
     sent = [i for i in range(n) if i not in unanswered]
@@ -177,6 +188,7 @@ def test_one_row_per_published_record_with_units_and_increasing_time(
         "time_s",
         "stamp_s",
         "seq",
+        "samples",
         "x_m",
         "x_dot_mps",
         "theta_rad",
@@ -201,13 +213,19 @@ def test_one_row_per_published_record_with_units_and_increasing_time(
     for col in ("stamp_s", "x_m", "theta_rad", "force_n", "P_hat_3_ns2pm2"):
         assert df[col].tolist() == expect[col].tolist(), col
     assert df["seq"].tolist() == list(range(published))
+    assert df["samples"].tolist() == [i + 1 for i in sent]
 
     s = summary(run)
     assert s["rows_written"] == published and s["lost_records"] == 0 and s["gaps"] == 0
-    assert s["plant_samples"] == n
-    # 1499 is the last sample: after the last record, so not counted as unanswered.
+    # 1499 is the last sample: after the last record, so not counted as unanswered; the
+    # records alone do not know it
     assert s["plant_samples_without_record"] == len(unanswered) - 1
-    assert s["plant_samples_after_last_record"] == 1
+    if plant_samples:
+        assert s["plant_samples_from"] == "joint_states"
+        assert s["plant_samples"] == n and s["plant_samples_after_last_record"] == 1
+    else:
+        assert s["plant_samples_from"] == "controller_state"
+        assert s["plant_samples"] == n - 1 and s["plant_samples_after_last_record"] is None
     assert s["interrupted"] is True and s["disk_error"] is None
 
 
@@ -246,7 +264,9 @@ def test_a_lost_record_is_a_counted_gap_and_a_law_switch_opens_a_new_part(
     assert s["gaps"] == 1 and s["lost_records"] == 3
     assert s["gap_list"] == [{"time_s": 0.303, "after_seq": 299, "next_seq": 303, "lost": 3}]
     assert s["non_monotonic_dropped"] == 1
-    assert s["plant_samples_without_record"] == 3
+    # the three lost records answered their samples: the records' counters say so, and
+    # they count as lost records only
+    assert s["plant_samples_without_record"] == 0
     assert s["rows_written"] == 597 == s["records_received"] - 1
     assert "lost 3 record(s)" in proc.output()
 

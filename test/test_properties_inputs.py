@@ -230,8 +230,9 @@ LAW_NAME = st.sampled_from(["apdsmc", "lqr", "ecc", "smc", "pd", "my_law_2"])
 
 @given(
     labels=st.lists(LABEL, unique=True, max_size=5),
-    rows=st.lists(st.tuples(ANY_FLOAT, st.integers(0, 2**53), st.lists(ANY_FLOAT, min_size=1,
-                  max_size=8)), min_size=1, max_size=3),
+    rows=st.lists(st.tuples(ANY_FLOAT, st.integers(0, 2**53), st.integers(0, 2**53),
+                            st.lists(ANY_FLOAT, min_size=1, max_size=8)),
+                  min_size=1, max_size=3),
     law=LAW_NAME,
 )  # fmt: skip
 def test_any_label_set_and_records_read_back_with_pandas_to_the_same_values(labels, rows, law):
@@ -244,9 +245,10 @@ def test_any_label_set_and_records_read_back_with_pandas_to_the_same_values(labe
     lay = Layout(header + tuple(labels), header)
     n = lay.n_values
     records = []
-    for time_s, seq, vals in rows:
+    for time_s, seq, samples, vals in rows:
         values = [vals[i % len(vals)] for i in range(n)]
         values[lay.seq_index] = seq
+        values[lay.samples_index] = samples  # both counters are integers (RunLog checks)
         records.append(lay.row(time_s, tuple(values), law))
     text = lay.header_line + format_rows(lay, records)
     df = pd.read_csv(io.StringIO(text))  # as a user reads it: no options

@@ -285,6 +285,7 @@ class ControllerNode(Node):
                 (
                     state.stamp,
                     seq,
+                    self.samples,
                     self._law_id,
                     state.x,
                     state.x_dot,

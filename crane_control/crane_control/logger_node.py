@@ -1,12 +1,13 @@
 """The CSV logger node ``crane_logger`` (executable ``logger``): one row per control step.
 
 A thin wrapper around :mod:`crane_control.csvlog`: it subscribes to ``controller_state``
-and ``joint_states`` as raw CDR bytes, decodes them with the contract's codec (the one the
-controller encodes with: :mod:`crane_msgs_py.controller_state`; rclpy's message objects
-would cost more than the whole logger), hands the values to
-:class:`~crane_control.csvlog.runlog.RunLog`, flushes it from a timer, snapshots the
-parameters of the other nodes through their parameter services, records
-``/parameter_events`` and reports on ``/diagnostics``.
+(and, with ``plant_samples``, ``joint_states``) as raw CDR bytes, decodes them with the
+contract's codec (the one the controller encodes with:
+:mod:`crane_msgs_py.controller_state`; rclpy's message objects would cost more than the
+whole logger), hands the values to :class:`~crane_control.csvlog.runlog.RunLog`, flushes it
+from a timer, snapshots the parameters of the other nodes through their parameter services,
+records ``/parameter_events`` and reports on ``/diagnostics`` (with the number of
+controller_state publishers its reader has matched: ``record_publishers``).
 
 Nothing is logged from the message callbacks: notes (lost records, a disk error) are
 collected by the run log and reported from the flush timer. See ``docs/logger.md`` for the
@@ -34,7 +35,7 @@ from std_msgs.msg import Float64MultiArray
 from crane_control.csvlog.files import RunFolderError, default_run_folder
 from crane_control.csvlog.paramlog import ParamHistory, params_yaml
 from crane_control.csvlog.runlog import RunLog
-from crane_control.csvlog.settings import NODE_NAME, schema
+from crane_control.csvlog.settings import NODE_NAME, RECORD_PUBLISHERS_KEY, schema
 from crane_control.laws import LAW_NAMES
 from crane_msgs_py.cdr import joint_state_stamp
 from crane_msgs_py.controller_state import CONTROLLER_STATE_HEADER, RecordDecoder
@@ -109,7 +110,13 @@ class CraneLogger(Node):
         p.refuse_unknown_overrides()  # before the run folder is created
         folder = str(p.get("output_dir")) or str(default_run_folder())
         try:
-            self.log = RunLog(folder, CONTROLLER_STATE_HEADER, LAW_NAMES, float(p.get("duration")))
+            self.log = RunLog(
+                folder,
+                CONTROLLER_STATE_HEADER,
+                LAW_NAMES,
+                float(p.get("duration")),
+                plant_samples=bool(p.get("plant_samples")),
+            )
         except RunFolderError as e:
             raise StartupError(str(e)) from e
         self._fsync_period = float(p.get("fsync_period"))
@@ -122,13 +129,17 @@ class CraneLogger(Node):
         self._history = ParamHistory()
         self._last_diag_lost = 0
         self._error_reported = False
+        self.record_publishers = 0  # controller_state publishers matched to our reader
 
-        self.create_subscription(
+        self._records_sub = self.create_subscription(
             Float64MultiArray, CONTROLLER_STATE, self._on_record, RECORD_QOS, raw=True
         )
-        # joint_states with the logger's deep queue too (compatible with the plant's
-        # CONTROL_QOS publisher): a depth-10 reader would drop samples in a 150 ms pause.
-        self.create_subscription(JointState, JOINT_STATES, self._on_sample, LOGGING_QOS, raw=True)
+        if p.get("plant_samples"):
+            # the logger's deep queue (compatible with the plant's CONTROL_QOS publisher):
+            # a depth-10 reader would drop samples in a 150 ms pause
+            self.create_subscription(
+                JointState, JOINT_STATES, self._on_sample, LOGGING_QOS, raw=True
+            )
         self.create_subscription(
             ParameterEvent,
             PARAMETER_EVENTS,
@@ -183,11 +194,12 @@ class CraneLogger(Node):
             interrupted=not finished, stop_reason="duration" if finished else "stopped"
         )
         self._report(self.log.take_notes())
+        paired = s["records_without_plant_sample"]
         self.get_logger().info(
             f"closed {self.log.folder}: {s['rows_written']} rows, {s['lost_records']} lost "
             f"records, {s['plant_samples_without_record']} plant samples without a record, "
-            f"{s['records_without_plant_sample']} records without a plant sample, "
-            f"interrupted={s['interrupted']}"
+            + ("" if paired is None else f"{paired} records without a plant sample, ")
+            + f"interrupted={s['interrupted']}"
         )
         if not s["plant_log_complete"]:
             self.get_logger().warning(str(s["plant_log_note"]))
@@ -227,6 +239,12 @@ class CraneLogger(Node):
         notes = self.log.take_notes()
         if notes:
             self._report(notes)
+        matched = self._records_sub.get_publisher_count()
+        if matched != self.record_publishers:
+            # reported at once: a script that starts the plant when the logger's reader is
+            # matched (scripts/experiment) need not wait for the next period
+            self.record_publishers = matched
+            self._publish_diagnostics()
 
     def _report(self, notes: Sequence[tuple[str, str]]) -> None:
         log = self.get_logger()
@@ -268,10 +286,11 @@ class CraneLogger(Node):
         )
         status = DiagnosticStatus(
             level=level,
-            name=f"{self.get_name()}: csv log",
+            name=f"{self.get_name()}: csv log",  # DIAGNOSTIC_NAME unless renamed
             message=message,
             hardware_id="",
-            values=[KeyValue(key=k, value=str(s[k])) for k in keys],
+            values=[KeyValue(key=k, value=str(s[k])) for k in keys if s[k] is not None]
+            + [KeyValue(key=RECORD_PUBLISHERS_KEY, value=str(self.record_publishers))],
         )
         arr = DiagnosticArray(status=[status])
         arr.header.stamp = self.get_clock().now().to_msg()

@@ -35,6 +35,7 @@ from crane_msgs_py.cdr import CDR_LE, HEADER_LEN, aligned, endian
 CONTROLLER_STATE_HEADER = (
     "stamp_s",
     "seq",
+    "samples",
     "law_id",
     "x_m",
     "x_dot_mps",
@@ -49,9 +50,11 @@ CONTROLLER_STATE_HEADER = (
 
 ``stamp_s`` is the stamp of the joint_states sample the step answered [s]; ``seq`` counts
 the controller's published records (0, 1, 2, ...), so a subscriber detects a lost record
-exactly. ``force_raw_n`` is the law's output before saturation, ``force_n`` the published
-command, ``saturated`` is 1.0 when they differ. The law's own record (its labels carry their
-units, e.g. ``s_mps``, ``P_hat_1_kg``) follows.
+exactly. ``samples`` counts the joint_states samples the controller has received, this one
+included, so a subscriber counts the samples that got no record from the records alone
+(``Δsamples − Δseq`` between two records). ``force_raw_n`` is the law's output before
+saturation, ``force_n`` the published command, ``saturated`` is 1.0 when they differ. The
+law's own record (its labels carry their units, e.g. ``s_mps``, ``P_hat_1_kg``) follows.
 """
 
 

@@ -21,7 +21,7 @@ class Layout:
     ``law`` is prefixed ``law_`` (then suffixed ``_2``, ``_3`` until unique).
 
     Values are written with ``repr`` (shortest round-trip form, ``nan``/``inf`` for
-    non-finite values), ``seq`` as an integer.
+    non-finite values), ``seq`` and ``samples`` as integers.
     """
 
     def __init__(self, labels: tuple[str, ...], header: Sequence[str]) -> None:
@@ -40,6 +40,7 @@ class Layout:
         self.law_index = list(header).index("law_id")
         self.stamp_index = list(header).index("stamp_s")
         self.seq_index = list(header).index("seq")
+        self.samples_index = list(header).index("samples")
         base = ["time_s"] + [x for x in header if x != "law_id"] + ["law"]
         taken = set(base)
         law_cols = []
@@ -54,7 +55,8 @@ class Layout:
             taken.add(col)
             law_cols.append(col)
         self.columns: tuple[str, ...] = tuple(base + law_cols)
-        fmts = ["%r"] + ["%d" if x == "seq" else "%r" for x in header if x != "law_id"]
+        counters = ("seq", "samples")
+        fmts = ["%r"] + ["%d" if x in counters else "%r" for x in header if x != "law_id"]
         fmts += ["%s"] + ["%r"] * len(law_cols)
         self.row_format = ",".join(fmts) + "\n"
         self.header_line = ",".join(self.columns) + "\n"

@@ -22,6 +22,7 @@ from crane_control.csvlog.files import (
 )
 from crane_control.csvlog.pairing import SampleMatcher
 from crane_control.csvlog.paramlog import EVENTS_COLUMNS, events_rows
+from crane_control.csvlog.samplecount import ControllerSampleCount
 from crane_control.csvlog.seqtrack import SeqTracker
 
 
@@ -55,10 +56,14 @@ class RunLog:
         header: Sequence[str],
         law_names: Mapping[int, str],
         duration_s: float = 0.0,
+        plant_samples: bool = False,
     ) -> None:
+        """``plant_samples``: pair the plant's own samples (:meth:`add_sample`) with the
+        records (:class:`SampleMatcher`); otherwise the samples without a record are counted
+        from the records' ``samples`` entry (:class:`ControllerSampleCount`)."""
         self.folder = create_run_folder(folder)
         self.header = tuple(header)
-        for need in ("stamp_s", "seq", "law_id"):
+        for need in ("stamp_s", "seq", "samples", "law_id"):
             if need not in self.header:
                 raise ValueError(f"the controller_state header has no {need!r}")
         self.law_names = dict(law_names)
@@ -74,7 +79,8 @@ class RunLog:
                 f"cannot write in the run folder '{self.folder}': {e.strerror or e}"
             ) from e
         self.seq = SeqTracker()
-        self.matcher = SampleMatcher()
+        self.matcher = SampleMatcher() if plant_samples else None
+        self.sample_count = None if plant_samples else ControllerSampleCount()
         self.parts: list[_Part] = []
         self._part: _Part | None = None
         self._labels: tuple[str, ...] | None = None
@@ -111,8 +117,9 @@ class RunLog:
     # -- hot path --
 
     def add_sample(self, stamp: float) -> None:
-        """One plant sample (its stamp [s])."""
-        self.matcher.add_sample(stamp)
+        """One plant sample (its stamp [s]); only with ``plant_samples``."""
+        if self.matcher is not None:
+            self.matcher.add_sample(stamp)
 
     def bad_sample(self) -> None:
         self.bad_samples += 1
@@ -141,8 +148,18 @@ class RunLog:
             return
         stamp = values[layout.stamp_index]
         seq = values[layout.seq_index]
-        if not (math.isfinite(stamp) and math.isfinite(seq) and seq == int(seq)):
-            self._malformed(f"non-finite stamp_s or non-integer seq ({stamp!r}, {seq!r})")
+        samples = values[layout.samples_index]
+        if not (
+            math.isfinite(stamp)
+            and math.isfinite(seq)
+            and seq == int(seq)
+            and math.isfinite(samples)
+            and samples == int(samples)
+        ):
+            self._malformed(
+                f"non-finite stamp_s or non-integer seq or samples ({stamp!r}, {seq!r}, "
+                f"{samples!r})"
+            )
             return
         if self._t0 is None:
             self._t0 = stamp
@@ -159,7 +176,10 @@ class RunLog:
             self.records_after_duration += 1
             return
         self._last_t = t
-        self.matcher.add_record(stamp)
+        if self.matcher is not None:
+            self.matcher.add_record(stamp)
+        else:
+            self.sample_count.add(int(seq), int(samples))  # type: ignore[union-attr]
         law = values[layout.law_index]
         name = self.law_names.get(law)  # type: ignore[call-overload]
         if name is None:
@@ -262,7 +282,7 @@ class RunLog:
         notes = self._notes
         self._notes = []
         for source in (self.seq, self.matcher):
-            if source.new_notes:
+            if source is not None and source.new_notes:
                 notes += [("warn", m) for m in source.new_notes]
                 source.new_notes = []
         return notes
@@ -320,7 +340,8 @@ class RunLog:
         files = {self._first_file, self.events} | {p.file for p in self.parts}
         for f in files:
             f.close()
-        self.matcher.finish()
+        if self.matcher is not None:
+            self.matcher.finish()
         summary = self.summary(interrupted, stop_reason)
         try:
             write_file_atomically(
@@ -342,6 +363,7 @@ class RunLog:
             }
             for p in self.parts
         ]
+        m = self.matcher
         s: dict[str, object] = {
             "output_dir": str(self.folder),
             "interrupted": bool(interrupted),
@@ -358,9 +380,10 @@ class RunLog:
             "malformed_records": self.malformed,
             "malformed_reason": self.malformed_reason,
             "records_after_duration": self.records_after_duration,
-            **self.matcher.counts(),
-            "plant_log_complete": self.matcher.records_without_sample == 0,
-            "plant_log_note": self.matcher.plant_log_note(),
+            "plant_samples_from": "joint_states" if m is not None else "controller_state",
+            **(m.counts() if m is not None else self.sample_count.counts()),  # type: ignore[union-attr]
+            "plant_log_complete": m is None or m.records_without_sample == 0,
+            "plant_log_note": "" if m is None else m.plant_log_note(),
             "bad_plant_samples": self.bad_samples,
             "parameter_changes": self.parameter_events,
             "disk_error": self.disk_error,

@@ -16,6 +16,14 @@ from crane_msgs_py.runtime.schema import Param, Schema
 
 NODE_NAME = "crane_logger"
 
+DIAGNOSTIC_NAME = f"{NODE_NAME}: csv log"
+"""Name of the logger's status on /diagnostics (a renamed node uses its own name)."""
+
+RECORD_PUBLISHERS_KEY = "record_publishers"
+"""Key of that status: the controller_state publishers matched to the logger's reader, as
+the reader itself counts them (not the graph: a record sent before the match is never
+delivered to it), so a script starts the plant once it is at least 1."""
+
 DEFAULT_SNAPSHOT_NODES = ("crane_sim", "crane_controller")
 """Whose parameters go into ``params.yaml`` by default: the simulated loop's nodes."""
 
@@ -70,6 +78,15 @@ SCHEMA: Schema = (
         "longest wait for the snapshot nodes to appear and answer",
         0.0,
         600.0,
+        read_only=True,
+    ),
+    Param(
+        "plant_samples",
+        False,
+        "",
+        "also subscribe to joint_states and pair every plant sample with its record (an "
+        "end-to-end check of the plant's stream; costs a second 1 kHz subscription); off: "
+        "samples without a record are counted from the records' samples entry",
         read_only=True,
     ),
     Param(

@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import time
 
+from crane_control.csvlog.settings import DIAGNOSTIC_NAME, RECORD_PUBLISHERS_KEY
 from crane_control.tools.procs import Proc, ended
-from crane_msgs_py.topics import CONTROLLER_STATE, FORCE_COMMAND, JOINT_STATES
+from crane_msgs_py.topics import CONTROLLER_STATE, DIAGNOSTICS, FORCE_COMMAND, JOINT_STATES
 
 DISCOVERY_WINDOW_S = 4.0
 """How long the graph is watched for crane nodes before anything starts [s]. A node
@@ -33,13 +34,13 @@ CRANE_NODES = ("crane_sim", "crane_controller", "crane_logger", "crane_driver")
 
 
 def graph_ready(node) -> bool:
-    """Whether ``node`` sees the controller's controller_state publisher and
-    force_command publisher, and the logger's controller_state subscription and both
-    joint_states subscriptions (controller and logger) on the ROS graph."""
+    """Whether ``node`` sees the controller's controller_state publisher, joint_states
+    subscription and force_command publisher, and the logger's controller_state
+    subscription on the ROS graph."""
     return (
         node.count_publishers("/" + CONTROLLER_STATE) >= 1
         and node.count_subscribers("/" + CONTROLLER_STATE) >= 1
-        and node.count_subscribers("/" + JOINT_STATES) >= 2
+        and node.count_subscribers("/" + JOINT_STATES) >= 1
         and node.count_publishers("/" + FORCE_COMMAND) >= 1
     )
 
@@ -88,6 +89,22 @@ class Graph:
         self.node = rclpy.create_node(node_name, context=self._ctx, start_parameter_services=False)
         self._ex = rclpy.executors.SingleThreadedExecutor(context=self._ctx)
         self._ex.add_node(self.node)
+        self.logger_matched = 0
+        """controller_state publishers the logger's reader has matched, as it last said."""
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        from crane_msgs_py.qos import DIAGNOSTICS_QOS
+
+        self.node.create_subscription(
+            DiagnosticArray, DIAGNOSTICS, self._on_diagnostics, DIAGNOSTICS_QOS
+        )
+
+    def _on_diagnostics(self, msg) -> None:
+        for status in msg.status:
+            if status.name == DIAGNOSTIC_NAME:
+                for kv in status.values:
+                    if kv.key == RECORD_PUBLISHERS_KEY:
+                        self.logger_matched = int(kv.value)
 
     def spin(self, seconds: float) -> None:
         self._ex.spin_once(timeout_sec=seconds)
@@ -116,21 +133,27 @@ class Graph:
 
 
 def wait_for_graph(graph: Graph, procs: list[Proc], timeout: float) -> str:
-    """Wait until the controller publishes controller_state and subscribes joint_states and
-    the logger subscribes both, as this process sees the graph; "" then, else the reason.
+    """Wait until this process sees the controller's endpoints and the logger's
+    controller_state subscription on the graph, and the logger says on /diagnostics that
+    its reader has matched the controller's records; "" then, else the reason.
 
     The plant starts only then, so that under load (discovery can take seconds) the first
-    samples and records are not sent before the logger's subscriptions are matched: a lost
-    first record would shift a lock-step log against the pure model.
+    records are not sent before the logger's reader is matched: a lost first record would
+    shift a lock-step log against the pure model. The graph alone is not enough: what this
+    process sees says nothing of when the logger's reader and the controller's writer
+    match each other (measured under load: 2 s later).
     """
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        if graph_ready(graph.node):
-            # the graph is what this process sees; give the nodes' own matching a moment
-            time.sleep(MATCH_SETTLE_S)
+        if graph_ready(graph.node) and graph.logger_matched >= 1:
             return ""
         why = ended(procs)
         if why:
             return why
         graph.spin(0.05)
+    if graph_ready(graph.node):
+        return (
+            f"the logger did not report its reader matched to the controller's records "
+            f"within {timeout:.0f} s (its /diagnostics status, key {RECORD_PUBLISHERS_KEY})"
+        )
     return f"the logger and the controller did not appear within {timeout:.0f} s"
