@@ -20,6 +20,7 @@ VARIANTS: dict[str, dict[str, list[str]]] = {
     "inproc": {"bringup": []},
     "inproc_flush10": {"bringup": ["-p", "crane_logger:flush_period:=0.01"]},
     "inproc_flush5": {"bringup": ["-p", "crane_logger:flush_period:=0.005"]},
+    "plant_samples": {"logger": ["-p", "plant_samples:=true"]},
 }
 """Extra ``--ros-args`` per process of each variant. ``base``: the defaults (one record per
 message, the loop's processes at their default ``realtime_priority``); ``batch10``: ten
@@ -28,7 +29,9 @@ normal scheduling; ``composed``: simulator + controller in one process
 (``python -m crane_control.compose sim``, ten records per message) and the logger;
 ``inproc``: the three nodes on one executor (the phase ``inprocess``), ``inproc_flush10``
 the same with the logger writing every 10 ms instead of 100 ms (smaller flushes on the
-loop's one thread)."""
+loop's one thread; the bringup's default since); ``plant_samples``: the logger subscribing
+to joint_states as well (its default before lever b: a second 1 kHz stream), against
+``base``'s count from the records."""
 
 FIGURES = (
     ("missed_pct", "missed [%]", 2),
