@@ -24,7 +24,7 @@ from crane_control.laws import LAWS
 from crane_control.scenarios import CASES, GAINS_FILE, TESTBED_FILE
 from crane_control.tools.checkout import INSTALL, PARAMS, ROOT
 from crane_control.tools.graph import DISCOVERY_WINDOW_S, Graph, wait_for_graph
-from crane_control.tools.procs import Proc, executable, exit_reason
+from crane_control.tools.procs import Proc, ended, executable, exit_reason
 from crane_control.tools.runs import (
     StartError,
     check_out,
@@ -115,6 +115,9 @@ def check_params_files(paths: list[Path]) -> list[str]:
 
     return [f"--params {e}" for e in check_files(paths)]
 
+
+SIM_START = "/crane_sim/start"
+"""The simulator's service that releases a plant started with ``start_paused``."""
 
 GRAPH_TIMEOUT_S = 60.0
 """Longest wait for the logger and the controller to appear on the ROS graph [s]."""
@@ -222,8 +225,10 @@ def run_nodes(
     rcs: dict[str, int] = {}
     interrupted = False
     try:
-        # Logger and controller first, the plant last, so sim time ~ log time and the
-        # first samples already find a controller.
+        # All three at once, the plant paused (start_paused), so the simulator's start-up
+        # overlaps theirs; it is released once the logger's reader has matched the
+        # controller's records (wait_for_graph), so the first record is logged, and it
+        # then waits for the controller's reader of its samples itself.
         logger = Proc(
             "logger",
             [
@@ -250,14 +255,7 @@ def run_nodes(
             node_logs / "controller.log",
         )
         procs.append(controller)
-        reason = wait_for_graph(graph, [logger, controller], timeout=GRAPH_TIMEOUT_S)
-        if reason:
-            bad = [p for p in procs if not p.alive() and p.p.returncode == 2]
-            raise StartError(reason, 2 if bad else 1)
-        graph.close()  # not needed any more: one participant less during the run
-        sim_extra = ["-p", f"mode:={mode}"]
-        # The logger's reader is matched to the controller's records by now
-        # (wait_for_graph); the plant waits for the controller's reader of its samples.
+        sim_extra = ["-p", f"mode:={mode}", "-p", "start_paused:=true"]
         if a.lockstep:
             sim_extra += ["-p", f"lockstep_steps:={steps}", "-p", "lockstep_min_subscribers:=1"]
         else:
@@ -274,6 +272,13 @@ def run_nodes(
             node_logs / "sim.log",
         )
         procs.append(sim)
+        reason = wait_for_graph(graph, procs, timeout=GRAPH_TIMEOUT_S) or graph.trigger(
+            SIM_START, GRAPH_TIMEOUT_S, lambda: ended(procs)
+        )
+        if reason:
+            bad = [p for p in procs if not p.alive() and p.p.returncode == 2]
+            raise StartError(reason, 2 if bad else 1)
+        graph.close()  # not needed any more: one participant less during the run
         started.append(True)
 
         # The logger ends the run: with duration:=D it writes the steps with time_s < D

@@ -21,6 +21,11 @@ from hypothesis import HealthCheck, settings
 from crane_msgs_py.runtime.domain import HELD_ENV, TEST_DOMAINS, DomainError, claim_free_domain
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+# The suite's Fast DDS discovery profile, as scripts/_env.sh sets it (the file says why).
+os.environ.setdefault(
+    "FASTRTPS_DEFAULT_PROFILES_FILE",
+    str(Path(__file__).resolve().parents[1] / "crane_msgs_py/config/fastdds_discovery.xml"),
+)
 if "CRANE_TEST_DOMAIN_ID" in os.environ:
     os.environ["ROS_DOMAIN_ID"] = os.environ["CRANE_TEST_DOMAIN_ID"]
     os.environ.pop(HELD_ENV, None)

@@ -322,23 +322,42 @@ def test_a_params_file_that_is_not_a_ros_params_file_is_one_line_and_exit_2(
     assert not (tmp_path / "r").exists() and not (tmp_path / ".r.nodes").exists()
 
 
-@pytest.mark.parametrize("in_process", [False, True], ids=["processes", "in-process"])
-def test_a_failed_start_leaves_nothing_and_the_same_out_works_on_retry(tmp_path, in_process):
-    bad = tmp_path / "bad.yaml"
-    bad.write_text("crane_controller:\n  ros__parameters:\n    apdsmc.k_p: -5.0\n")
-    good = tmp_path / "good.yaml"
-    good.write_text("crane_controller:\n  ros__parameters:\n    apdsmc.k_p: 50.0\n")
+K_P_NEGATIVE = "crane_controller:\n  ros__parameters:\n    apdsmc.k_p: -5.0\n"
+"""Refused by the check of the files, before anything starts."""
+WINDOW_BACKWARDS = (
+    "crane_sim:\n  ros__parameters:\n    disturbance_start: 5.0\n    disturbance_end: 2.0\n"
+)
+"""Each value in range, the pair refused by the simulator itself at its start (it starts
+beside the logger and the controller): the run is stopped before the plant ran."""
+
+
+@pytest.mark.parametrize(
+    "bad, mode, retry",
+    [
+        (K_P_NEGATIVE, [], False),
+        (WINDOW_BACKWARDS, [], True),
+        (WINDOW_BACKWARDS, ["--in-process"], False),
+    ],
+    ids=["refused-by-the-check", "refused-by-a-node", "refused-by-a-node-in-process"],
+)
+def test_a_failed_start_leaves_nothing_and_the_same_out_works_on_retry(tmp_path, bad, mode, retry):
+    bad_file = tmp_path / "bad.yaml"
+    bad_file.write_text(bad)
     out = tmp_path / "runs" / "r"
-    mode = ["--in-process"] if in_process else []
     args = [*mode, "--lockstep", "--duration", "1", "--quiet", *NO_LOOK, "--out", str(out)]
-    r = run_experiment(*args, "--params", str(bad))
+    r = run_experiment(*args, "--params", str(bad_file))
     assert r.returncode == 2, r.stdout + r.stderr
-    assert "apdsmc.k_p" in r.stderr and "Traceback" not in r.stdout + r.stderr, r.stderr
+    err = r.stderr.strip().splitlines()
+    assert len(err) == 1 and "Traceback" not in r.stdout + r.stderr, r.stderr
+    assert ("apdsmc.k_p" if bad == K_P_NEGATIVE else "disturbance_end") in err[0], r.stderr
     assert not (tmp_path / "runs").exists(), sorted(str(p) for p in (tmp_path / "runs").rglob("*"))
-    r = run_experiment(*args, "--params", str(good))
-    assert r.returncode == 0, r.stdout + r.stderr
-    assert len(pd.read_csv(out / "log.csv")) == 1000
-    assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == ["r"]
+    if retry:
+        good = tmp_path / "good.yaml"
+        good.write_text("crane_controller:\n  ros__parameters:\n    apdsmc.k_p: 50.0\n")
+        r = run_experiment(*args, "--params", str(good))
+        assert r.returncode == 0, r.stdout + r.stderr
+        assert len(pd.read_csv(out / "log.csv")) == 1000
+        assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == ["r"]
 
 
 # --- a law switch mid-run: the report covers every part -----------------------------------

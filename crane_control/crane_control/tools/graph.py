@@ -4,9 +4,11 @@ whether another run's nodes are already on the domain (rclpy, imported when used
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 from crane_control.csvlog.settings import DIAGNOSTIC_NAME, RECORD_PUBLISHERS_KEY
 from crane_control.tools.procs import Proc, ended
+from crane_control.tools.service_call import one_attempt
 from crane_msgs_py.topics import CONTROLLER_STATE, DIAGNOSTICS, FORCE_COMMAND, JOINT_STATES
 
 DISCOVERY_WINDOW_S = 4.0
@@ -127,6 +129,34 @@ class Graph:
             if time.monotonic() >= deadline:
                 return found
             time.sleep(0.05)  # the graph is updated by the middleware's own threads
+
+    def trigger(self, service: str, timeout: float, gone: Callable[[], str]) -> str:
+        """Call the std_srvs/Trigger ``service`` of an idempotent kind (``/crane_sim/start``),
+        asked again while no response comes (:func:`.service_call.one_attempt`); "" once
+        it succeeded, else the reason (``gone()``'s, when it names one while waiting: a
+        process that ended)."""
+        from std_srvs.srv import Trigger
+
+        client = self.node.create_client(Trigger, service)
+        deadline = time.monotonic() + timeout
+        try:
+            while not client.service_is_ready():
+                why = gone()
+                if why:
+                    return why
+                if time.monotonic() >= deadline:
+                    return f"{service} did not appear within {timeout:.0f} s"
+                self.spin(0.05)
+            while time.monotonic() < deadline:
+                r = one_attempt(client, Trigger.Request(), deadline, lambda: self.spin(0.02))
+                if r is not None:
+                    return "" if r.success else f"{service} refused: {r.message}"
+                why = gone()
+                if why:
+                    return why
+            return f"{service} did not answer within {timeout:.0f} s"
+        finally:
+            self.node.destroy_client(client)
 
     def close(self) -> None:
         self._ctx.try_shutdown()
