@@ -93,7 +93,8 @@ def test_a_wrong_calibration_fails_configure_with_the_reason_and_stays_unconfigu
         assert wait_for(lambda: "calibration puts the trolley at x = +5.0" in drv.output(), 5.0)
         assert h.fresh_diag()["last_transition"].startswith("configure refused: calibration")
         assert h.set_param("trolley_zero_counts", 0)[0]  # fixed while unconfigured
-        assert h.lc.change("configure") and h.lc.get_state() == "inactive"
+        assert h.lc.change("configure"), drv.output()[-3000:]  # the driver says why
+        assert h.lc.get_state() == "inactive"
     finally:
         h.close()
         tb.stop()
