@@ -7,11 +7,11 @@ and compares the suite to it.
 - ``ping`` plays the plant: paced exactly like the simulator's realtime mode (the
   :func:`crane_msgs_py.runtime.executor.run_nodes` loop calls the simulator's
   :class:`crane_sim.pacing.RealtimePacer` on a :class:`crane_sim.pacing.SampleClock`),
-  one ``JointState`` per step built by the simulator's ``JointStateWriter`` on
+  one ``JointState`` per step, its bytes written by the simulator's ``JointStateBytes``, on
   ``CONTROL_QOS``; it times the answers with the simulator's own
   :class:`crane_sim.pacing.AnswerTiming`, so the figures mean exactly what the suite's do.
-- ``echo`` plays the controller: every ``JointState`` (deserialised by rclpy, as the
-  controller's is) is answered with one ``Float64``.
+- ``echo`` plays the controller: every ``JointState`` (taken as bytes and read by the
+  controller's ``JointStateReader``, as the controller's is) is answered with one ``Float64``.
 - Both run through :func:`crane_msgs_py.runtime.executor.run_nodes` (EventsExecutor, the suite's
   spin loop and signal handling). ``inprocess`` runs both nodes on one executor.
 
@@ -38,7 +38,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from crane_msgs_py import topics
-from crane_msgs_py.convert import JointStateWriter
+from crane_msgs_py.joint_state_cdr import JointStateBytes, JointStateReader
 from crane_msgs_py.qos import CONTROL_QOS
 from crane_msgs_py.runtime.executor import PolledSubscription, run_nodes
 from crane_sim import pacing
@@ -55,10 +55,13 @@ class Echo(Node):
         super().__init__("bench_echo")
         self.pub = self.create_publisher(Float64, topics.FORCE_COMMAND, CONTROL_QOS)
         self.msg = Float64()
-        self.create_subscription(JointState, topics.JOINT_STATES, self.on_state, CONTROL_QOS)
+        self.reader = JointStateReader()
+        self.create_subscription(
+            JointState, topics.JOINT_STATES, self.on_state, CONTROL_QOS, raw=True
+        )
 
-    def on_state(self, m: JointState) -> None:
-        self.msg.data = m.position[0]
+    def on_state(self, buf: bytes) -> None:
+        self.msg.data = self.reader.read(buf)[3][0]
         self.pub.publish(self.msg)
 
 
@@ -78,7 +81,7 @@ class Ping(Node):
         self._limit = round(duration * rate)  # samples; 0 = until stopped
         self._pub = self.create_publisher(JointState, topics.JOINT_STATES, CONTROL_QOS)
         self._sub = PolledSubscription(self, Float64, topics.FORCE_COMMAND, CONTROL_QOS)
-        self._writer = JointStateWriter()
+        self._writer = JointStateBytes(topics.JOINT_NAMES)
         self._clock = pacing.SampleClock(rate, round(0.25 * rate), pacing.CATCH_UP_STEPS_PER_TICK)
         self.timing = pacing.AnswerTiming()
         self._pacer = pacing.RealtimePacer(
@@ -128,7 +131,8 @@ class Ping(Node):
     def _step(self, late_ns: int) -> None:
         clock = self._clock
         stamp = clock.take()
-        msg = self._writer.write(stamp, float(clock.n), 0.0, 0.0, 0.0, 0.0)
+        sec, nanosec = divmod(stamp, 1_000_000_000)
+        msg = self._writer.write(sec, nanosec, (float(clock.n), 0.0), (0.0, 0.0), (0.0, 0.0))
         sent = time.monotonic_ns()
         self._pub.publish(msg)
         self.timing.published(sent, late_ns)

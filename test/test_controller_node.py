@@ -813,6 +813,18 @@ def test_nan_or_inf_in_a_sample_publishes_zero_never_nan_reports_once_and_recove
     assert len(h.records) == 301  # invalid samples have no record: they are not steps
 
 
+def test_bytes_that_are_no_joint_state_are_an_invalid_sample_with_zero_force(make_harness):
+    h = make_harness(default_law="pd")
+    s = PlantState(0.1, 0.0, 0.0, 0.0)
+    assert h.exchange(lockstep_stamp_ns(0, DT), s) != 0.0
+    n = len(h.forces)
+    h.send(b"\x00\x01\x00\x00" + bytes(7))  # a plain-CDR header, then no JointState
+    assert h.spin_until(lambda: len(h.forces) > n), "no command after the broken sample"
+    assert h.forces[-1] == 0.0 and h.node.invalid_samples == 1
+    assert h.node.last_invalid_reason.startswith("not a readable JointState")
+    assert h.exchange(lockstep_stamp_ns(1, DT), s) != 0.0  # and the next sample controls
+
+
 def test_missing_joint_or_mismatched_lengths_are_rejected_counted_and_named(make_harness):
     h = make_harness(default_law="pd")
     s = PlantState(0.1, 0.0, 0.0, 0.0)

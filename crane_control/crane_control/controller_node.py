@@ -45,11 +45,12 @@ from crane_control.loop import ControlLoop, record_labels
 from crane_control.record_batch import RecordBatcher
 from crane_control.stale_watchdog import StaleWatchdog
 from crane_msgs_py.controller_state import CONTROLLER_STATE_HEADER, check_labels
-from crane_msgs_py.convert import crane_state_from_joint_state
+from crane_msgs_py.joint_state_cdr import JointStateReader
 from crane_msgs_py.qos import CONTROL_QOS, DIAGNOSTICS_QOS, RECORD_QOS
 from crane_msgs_py.runtime.executor import StartupError, run_nodes
 from crane_msgs_py.runtime.params import LiveParameters
 from crane_msgs_py.runtime.realtime import ProcessScheduling
+from crane_msgs_py.state import state_from_arrays
 from crane_msgs_py.topics import (
     CONTROLLER_STATE,
     DIAGNOSTICS,
@@ -161,8 +162,11 @@ class ControllerNode(Node):
         self._diag_timer = self.create_timer(
             DIAGNOSTICS_PERIOD, self._publish_diagnostics, clock=steady
         )
+        # raw: the bytes are read by the contract's JointState reader, not turned into
+        # rclpy's message objects (26 -> 5 us a sample, docs/performance.md)
+        self._js_reader = JointStateReader()
         self._sub = self.create_subscription(
-            JointState, JOINT_STATES, self._on_joint_state, CONTROL_QOS
+            JointState, JOINT_STATES, self._on_joint_state, CONTROL_QOS, raw=True
         )
         self._law_changed()
         # Every thread of the process (the middleware's receive threads carry the samples
@@ -252,13 +256,19 @@ class ControllerNode(Node):
 
     # --- the hot path: one sample in, one force out ---------------------------------------
 
-    def _on_joint_state(self, msg: JointState) -> None:
+    def _on_joint_state(self, buf: bytes) -> None:
         self.samples += 1
         wd = self.watchdog
         if wd.stale:
             self._end_stale()
         wd.feed(time.monotonic())
-        state, reason = crane_state_from_joint_state(msg)
+        try:
+            sec, nanosec, names, position, velocity, effort = self._js_reader.read(buf)
+        except ValueError as e:
+            self._on_invalid(f"not a readable JointState: {e}")
+            return
+        # the stamp as stamp_to_seconds computes it: the logger compares it bit for bit
+        state, reason = state_from_arrays(sec + nanosec * 1e-9, names, position, velocity, effort)
         if state is None:
             self._on_invalid(reason)
             return
@@ -267,11 +277,10 @@ class ControllerNode(Node):
             self._log.info(
                 "joint_states valid again; controlling", throttle_duration_sec=LOG_THROTTLE
             )
-        stamp = msg.header.stamp
         loop = self.loop
         r = loop.step(
             PlantState(state.x, state.x_dot, state.theta, state.theta_dot),
-            stamp.sec * _NS_PER_S + stamp.nanosec,
+            sec * _NS_PER_S + nanosec,
         )
         if r is None:
             return  # zero, duplicate or old stamp: counted by the loop, no command

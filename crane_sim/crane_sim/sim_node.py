@@ -48,7 +48,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
-from crane_msgs_py.convert import JointStateWriter, nanoseconds_to_stamp
+from crane_msgs_py.convert import nanoseconds_to_stamp
+from crane_msgs_py.joint_state_cdr import JointStateBytes
 from crane_msgs_py.qos import CLOCK_QOS, CONTROL_QOS, DIAGNOSTICS_QOS
 from crane_msgs_py.runtime.executor import PolledSubscription, StartupError, main_for
 from crane_msgs_py.runtime.params import LiveParameters
@@ -57,6 +58,7 @@ from crane_msgs_py.topics import (
     CLOCK,
     DIAGNOSTICS,
     FORCE_COMMAND,
+    JOINT_NAMES,
     JOINT_STATES,
     LOCKSTEP_T0_NS,
 )
@@ -118,7 +120,8 @@ class CraneSimNode(Node):
 
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._system = Clock(clock_type=ClockType.SYSTEM_TIME)
-        self._writer = JointStateWriter()
+        # the sample's bytes laid out once, not an rclpy message per step (9 -> 1 us)
+        self._writer = JointStateBytes(JOINT_NAMES)
         self._js_pub = self.create_publisher(JointState, JOINT_STATES, CONTROL_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
         self._lockstep = self._mode == "lockstep"
@@ -216,7 +219,10 @@ class CraneSimNode(Node):
             nanoseconds_to_stamp(stamp_ns, self._clock_msg.clock)
             self._clock_pub.publish(self._clock_msg)
         s = self._plant.state
-        msg = self._writer.write(stamp_ns, s.x, s.x_dot, s.theta, s.theta_dot, effort)
+        sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+        msg = self._writer.write(
+            sec, nanosec, (s.x, s.theta), (s.x_dot, s.theta_dot), (effort, 0.0)
+        )
         sent = time.monotonic_ns()  # before publish: an answer arriving during it is older
         self._js_pub.publish(msg)
         self.timing.published(sent, late_ns)
