@@ -254,6 +254,10 @@ class Rig:
     def arm_and_drive(self, force: float) -> None:
         self.h.force = force
         self.wait_samples(50)
+        # the driver arms only after a force_command of the last 500 ms: under load its
+        # reader can match our writer after our reader matched its samples
+        matched = wait_for(lambda: self.h._pub.get_subscription_count() >= 1, 20.0)
+        assert matched, f"the driver never subscribed to force_command:\n{self.driver.output()}"
         time.sleep(0.1)
         ok, msg = self.h.arm()
         assert ok, f"{msg}\n{self.driver.output()}"
