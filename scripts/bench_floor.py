@@ -11,7 +11,8 @@ and compares the suite to it.
   ``CONTROL_QOS``; it times the answers with the simulator's own
   :class:`crane_sim.pacing.AnswerTiming`, so the figures mean exactly what the suite's do.
 - ``echo`` plays the controller: every ``JointState`` (taken as bytes and read by the
-  controller's ``JointStateReader``, as the controller's is) is answered with one ``Float64``.
+  controller's ``JointStateReader``, as the controller's is) is answered with one ``Float64``
+  (its bytes, as the controller sends them; ping takes them as bytes, as the simulator does).
 - Both run through :func:`crane_msgs_py.runtime.executor.run_nodes` (EventsExecutor, the suite's
   spin loop and signal handling). ``inprocess`` runs both nodes on one executor.
 
@@ -38,6 +39,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from crane_msgs_py import topics
+from crane_msgs_py.cdr import float64_message
 from crane_msgs_py.joint_state_cdr import JointStateBytes, JointStateReader
 from crane_msgs_py.qos import CONTROL_QOS
 from crane_msgs_py.runtime.executor import PolledSubscription, run_nodes
@@ -54,15 +56,13 @@ class Echo(Node):
     def __init__(self) -> None:
         super().__init__("bench_echo")
         self.pub = self.create_publisher(Float64, topics.FORCE_COMMAND, CONTROL_QOS)
-        self.msg = Float64()
         self.reader = JointStateReader()
         self.create_subscription(
             JointState, topics.JOINT_STATES, self.on_state, CONTROL_QOS, raw=True
         )
 
     def on_state(self, buf: bytes) -> None:
-        self.msg.data = self.reader.read(buf)[3][0]
-        self.pub.publish(self.msg)
+        self.pub.publish(float64_message(self.reader.read(buf)[3][0]))
 
 
 class Ping(Node):
@@ -80,7 +80,7 @@ class Ping(Node):
         self._ticks = ticks_per_step
         self._limit = round(duration * rate)  # samples; 0 = until stopped
         self._pub = self.create_publisher(JointState, topics.JOINT_STATES, CONTROL_QOS)
-        self._sub = PolledSubscription(self, Float64, topics.FORCE_COMMAND, CONTROL_QOS)
+        self._sub = PolledSubscription(self, Float64, topics.FORCE_COMMAND, CONTROL_QOS, raw=True)
         self._writer = JointStateBytes(topics.JOINT_NAMES)
         self._clock = pacing.SampleClock(rate, round(0.25 * rate), pacing.CATCH_UP_STEPS_PER_TICK)
         self.timing = pacing.AnswerTiming()

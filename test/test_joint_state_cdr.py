@@ -133,3 +133,26 @@ def test_any_cut_or_garbled_tail_is_a_value_error_or_a_full_read_never_a_crash(c
     except ValueError:
         return
     assert len(got) == 6  # the junk happened to complete a message
+
+
+@pytest.mark.parametrize("value", [0.0, -12.5, 1e-300, math.inf, math.nan])
+def test_the_force_bytes_are_what_rclpy_reads_and_writes(value):
+    from rclpy.serialization import deserialize_message
+    from std_msgs.msg import Float64
+
+    from crane_msgs_py.cdr import float64_message, float64_value
+
+    back = deserialize_message(float64_message(value), Float64).data
+    theirs = float64_value(serialise(Float64(data=value)))
+    for got in (back, theirs):
+        assert got == value or (math.isnan(got) and math.isnan(value))
+
+
+@pytest.mark.parametrize(
+    "buf", [b"", b"\x00\x01\x00\x00" + bytes(7), b"\x00\x09\x00\x00" + bytes(8)]
+)
+def test_bytes_that_are_no_float64_are_a_value_error(buf):
+    from crane_msgs_py.cdr import float64_value
+
+    with pytest.raises(ValueError):
+        float64_value(buf)

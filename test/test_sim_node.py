@@ -188,7 +188,7 @@ def test_command_timeout_is_visible_in_diagnostics_and_a_held_force_is_applied(s
     p.wait_for_diag(lambda d: "command timeout" in d.message, 5.0, "the timeout again")
 
 
-def test_a_non_finite_force_command_is_ignored_and_reported(start_node, probe):
+def test_a_non_finite_or_unreadable_force_command_is_ignored_and_reported(start_node, probe):
     start_node("crane_sim", "sim", "-p", "command_timeout:=0.0")
     p = probe()
     p.wait_for_states()
@@ -196,8 +196,9 @@ def test_a_non_finite_force_command_is_ignored_and_reported(start_node, probe):
     p.publish_force(1.5)
     p.publish_force(math.nan)
     p.publish_force(math.inf)
+    p.force_pub.publish(b"\x00\x01\x00\x00\x01")  # bytes that are no Float64: held too
     d = p.wait_for_diag(
-        lambda d: values(d)["commands_ignored_nonfinite"] == "2", 10.0, "2 ignored commands"
+        lambda d: values(d)["commands_ignored_nonfinite"] == "3", 10.0, "3 ignored commands"
     )
     assert "ignored" in d.message and "non-finite" in d.message
     mark = len(p.states)

@@ -44,6 +44,7 @@ from crane_control.laws.base import ControlLaw
 from crane_control.loop import ControlLoop, record_labels
 from crane_control.record_batch import RecordBatcher
 from crane_control.stale_watchdog import StaleWatchdog
+from crane_msgs_py.cdr import float64_message
 from crane_msgs_py.controller_state import CONTROLLER_STATE_HEADER, check_labels
 from crane_msgs_py.joint_state_cdr import JointStateReader
 from crane_msgs_py.qos import CONTROL_QOS, DIAGNOSTICS_QOS, RECORD_QOS
@@ -284,9 +285,7 @@ class ControllerNode(Node):
         )
         if r is None:
             return  # zero, duplicate or old stamp: counted by the loop, no command
-        fm = self._force_msg
-        fm.data = r.force
-        self._force_pub.publish(fm)
+        self._force_pub.publish(float64_message(r.force))  # bytes: no message object
         seq = self._seq
         self._seq = seq + 1
         try:

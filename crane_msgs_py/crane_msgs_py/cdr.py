@@ -51,3 +51,23 @@ def joint_state_stamp(buf: bytes) -> float:
         raise ValueError(f"JointState of {len(buf)} bytes has no stamp")
     sec, nanosec = struct.unpack_from(e + "iI", buf, HEADER_LEN)
     return sec + nanosec * 1e-9
+
+
+_F64_LE = struct.Struct("<4sd")
+_F64 = {"<": struct.Struct("<d"), ">": struct.Struct(">d")}
+
+
+def float64_message(value: float) -> bytes:
+    """The bytes of a std_msgs/Float64 holding ``value`` (little-endian plain CDR: the
+    header, then the double), for ``publish`` as they are: rclpy's own serialisation of
+    this message costs 3.6 µs, these bytes 0.1 µs (docs/performance.md)."""
+    return _F64_LE.pack(CDR_LE, value)
+
+
+def float64_value(buf: bytes) -> float:
+    """``data`` of a serialised std_msgs/Float64 (either byte order). Raises ValueError for
+    bytes that are not one."""
+    e = endian(buf)
+    if len(buf) < HEADER_LEN + 8:
+        raise ValueError(f"Float64 of {len(buf)} bytes has no value")
+    return _F64[e].unpack_from(buf, HEADER_LEN)[0]

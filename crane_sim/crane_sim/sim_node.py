@@ -36,6 +36,7 @@ does not).
 from __future__ import annotations
 
 import json
+import math
 import time
 from collections.abc import Callable
 
@@ -48,6 +49,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
+from crane_msgs_py.cdr import float64_value
 from crane_msgs_py.convert import nanoseconds_to_stamp
 from crane_msgs_py.joint_state_cdr import JointStateBytes
 from crane_msgs_py.qos import CLOCK_QOS, CONTROL_QOS, DIAGNOSTICS_QOS
@@ -93,6 +95,15 @@ FINAL_ACK_TIMEOUT_S = 0.1
 """How long on_shutdown waits for subscribers to acknowledge the final sample [s]."""
 
 
+def _force_of(buf: bytes) -> float:
+    """The force of a serialised force_command; NaN for bytes that are not a Float64 (then
+    held like a non-finite force, with its warning)."""
+    try:
+        return float64_value(buf)
+    except ValueError:
+        return math.nan
+
+
 class CraneSimNode(Node):
     """The simulated crane plant (node name ``crane_sim``).
 
@@ -130,10 +141,12 @@ class CraneSimNode(Node):
         self._force_sub = self._force_poll = None
         if self._lockstep:
             self._force_sub = self.create_subscription(
-                Float64, FORCE_COMMAND, self._on_force, CONTROL_QOS
+                Float64, FORCE_COMMAND, self._on_force, CONTROL_QOS, raw=True
             )
-        else:
-            self._force_poll = PolledSubscription(self, Float64, FORCE_COMMAND, CONTROL_QOS)
+        else:  # as bytes, read with the contract's Float64 reader (no message object)
+            self._force_poll = PolledSubscription(
+                self, Float64, FORCE_COMMAND, CONTROL_QOS, raw=True
+            )
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(Trigger, "~/kick", self._on_kick)
         self._released = not v["start_paused"]  # ~/start releases a paused plant
@@ -261,7 +274,7 @@ class CraneSimNode(Node):
         take = self._force_poll.take
         got = take(now)
         while got is not None:
-            self._command(got[0].data, got[1])
+            self._command(_force_of(got[0]), got[1])
             got = take(now)
 
     def _step(self, late_ns: int) -> None:
@@ -311,10 +324,10 @@ class CraneSimNode(Node):
                 throttle_duration_sec=1.0,
             )
 
-    def _on_force(self, msg: Float64) -> None:
+    def _on_force(self, buf: bytes) -> None:
         """Lock-step: the answer to the state just published; step with it (a non-finite
-        answer counts as the answer; the previous force is held)."""
-        self._command(msg.data, time.monotonic_ns())
+        or unreadable answer counts as the answer; the previous force is held)."""
+        self._command(_force_of(buf), time.monotonic_ns())
         if self._lockstep_started and not self.finished:
             self._lockstep_publish()
 

@@ -305,16 +305,18 @@ class PolledSubscription:
     Destroyed by :meth:`destroy` (the node does not know it any more).
     """
 
-    def __init__(self, node: Node, msg_type, topic: str, qos) -> None:
-        self._sub = node.create_subscription(msg_type, topic, _unused_callback, qos)
+    def __init__(self, node: Node, msg_type, topic: str, qos, raw: bool = False) -> None:
+        """``raw``: :meth:`take` returns the serialised bytes, not a message object."""
+        self._sub = node.create_subscription(msg_type, topic, _unused_callback, qos, raw=raw)
         node._subscriptions.remove(self._sub)  # rclpy's list of the node's subscriptions
         self._take = self._sub.handle.take_message
         self._type = msg_type
+        self._raw = raw
 
     def take(self, now_ns: int) -> tuple[object, int] | None:
         """The oldest message not taken yet and when it arrived [monotonic ns, at most
         ``now_ns``, which is ``time.monotonic_ns()`` of the caller], or None."""
-        got = self._take(self._type, False)
+        got = self._take(self._type, self._raw)
         if got is None:
             return None
         msg, info = got
