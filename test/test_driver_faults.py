@@ -11,6 +11,7 @@ each ends where the next begins (armed, 3 N applied). Timing bounds as in
 from __future__ import annotations
 
 import math
+import os
 import time
 
 import pytest
@@ -25,18 +26,25 @@ DRIVE_N = 3.0  # below the rail's Coulomb friction (4.4 N): the trolley creeps, 
 
 @pytest.fixture(scope="module")
 def table_rig(tmp_path_factory):
-    """Board emulator, driver (configured, inactive) and the test's harness, for the file."""
+    """Board emulator, driver (configured, inactive) and the test's harness, for the file,
+    on a domain of their own: a driver that an earlier file of this worker stopped or
+    killed stays on the session's graph for seconds (a killed one about 20 s), with the
+    same node and service names as this one."""
     import rclpy
     from rclpy.context import Context
 
+    from crane_msgs_py.runtime.domain import TEST_DOMAINS, claim_free_domain, release
+
+    domain = claim_free_domain(TEST_DOMAINS)
+    env = {**os.environ, "ROS_DOMAIN_ID": str(domain)}
     tmp = tmp_path_factory.mktemp("fault_table")
     ctx = Context()
-    rclpy.init(context=ctx)
+    rclpy.init(context=ctx, domain_id=domain)
     made: list = []
 
     def start_driver(*args: str) -> NodeProcess:
         argv = [str(executable("crane_control", "driver")), "--ros-args", *args]
-        made.append(NodeProcess(argv, tmp / "driver.log"))
+        made.append(NodeProcess(argv, tmp / "driver.log", env))
         return made[-1]
 
     try:
@@ -46,6 +54,7 @@ def table_rig(tmp_path_factory):
     finally:
         close_rig(made)
         ctx.try_shutdown()
+        release(domain)
 
 
 def _set(attr, value):
