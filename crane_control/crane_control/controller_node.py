@@ -148,7 +148,8 @@ class ControllerNode(Node):
             reference=reference_from(self._values),
         )
 
-        self._force_msg = Float64()
+        # every force goes out as the bytes of a Float64 (cdr.float64_message): no message
+        # object per step (rclpy's serialisation 3.6 us, the bytes 0.1 us)
         self._force_pub = self.create_publisher(Float64, FORCE_COMMAND, CONTROL_QOS)
         # A deep writer history (qos.RECORD_DEPTH): with depth 10 a logger that
         # stalls for 10 ms (disk, a loaded machine) would lose records at the writer.
@@ -285,7 +286,7 @@ class ControllerNode(Node):
         )
         if r is None:
             return  # zero, duplicate or old stamp: counted by the loop, no command
-        self._force_pub.publish(float64_message(r.force))  # bytes: no message object
+        self._force_pub.publish(float64_message(r.force))
         seq = self._seq
         self._seq = seq + 1
         try:
@@ -322,9 +323,7 @@ class ControllerNode(Node):
         self.last_invalid_reason = reason
         commanding = self.loop.counters.steps > 0
         if commanding:  # before the first valid state nothing is published at all
-            fm = self._force_msg
-            fm.data = 0.0
-            self._force_pub.publish(fm)
+            self._force_pub.publish(float64_message(0.0))
         if not self.invalid_run:
             self.invalid_run = True
             self.invalid_episodes += 1
@@ -413,9 +412,7 @@ class ControllerNode(Node):
         command is zero force (then a grace of at most SHUTDOWN_ACK_TIMEOUT); the pending
         records go out first."""
         self.records.flush()
-        fm = self._force_msg
-        fm.data = 0.0
-        self._force_pub.publish(fm)
+        self._force_pub.publish(float64_message(0.0))
         self._force_pub.wait_for_all_acked(Duration(seconds=SHUTDOWN_ACK_TIMEOUT))
         self._log.info("stopped: last command 0 N")
 

@@ -28,9 +28,9 @@ Modes (parameter ``mode``, read-only; the details are in ``docs/sim.md``)
     as fast as the controller answers, and after ``lockstep_steps`` steps (0 = no limit) sets
     :attr:`CraneSimNode.finished` so the process exits.
 
-With ``start_paused`` (either mode) the plant sends nothing until ``~/start`` is called (for
-a launcher that starts every process at once; docs/sim.md says why ``scripts/experiment``
-does not).
+With ``start_paused`` (either mode) the plant sends nothing until ``~/start`` is called:
+``scripts/experiment`` starts the three processes at once and releases the plant once the
+logger reports its reader matched to the controller's records (docs/sim.md).
 """
 
 from __future__ import annotations
