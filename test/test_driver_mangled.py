@@ -36,6 +36,17 @@ def _board_got_only_safe_commands(tb) -> None:
     assert st["max_abs_command"] <= MAX_FORCE
 
 
+def _it_mangled_at_about_the_rate(m: UdpMangler, rate: float) -> None:
+    # How many datagrams pass depends on how long the run takes (2 400-3 500 each way, so
+    # 47-70 mangled at 2 %): a fixed count near that failed once in CI (47 against > 50).
+    # The check is the fraction, with bounds more than 4 sigma away from the rate.
+    for d in ("to_board", "to_host"):
+        n = m.mangled(d)
+        total = n + m.counts[d]["forwarded"]
+        assert total > 1000, (d, m.counts)
+        assert 0.25 * rate * total <= n <= 2.5 * rate * total, (d, m.counts)
+
+
 @pytest.mark.node
 @pytest.mark.slow
 @pytest.mark.timeout(180)
@@ -63,7 +74,7 @@ def test_two_percent_mangled_both_ways_still_brings_apdsmc_to_the_target(
         assert st["armed"], why
         assert st["x"] == pytest.approx(0.6, abs=0.02), why
         assert abs(st["theta"]) < math.radians(1.0)
-        assert m.mangled("to_board") > 50 and m.mangled("to_host") > 50  # it did mangle
+        _it_mangled_at_about_the_rate(m, 0.02)
         _board_got_only_safe_commands(tb)
     finally:
         h.close()
