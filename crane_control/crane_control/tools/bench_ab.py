@@ -15,6 +15,8 @@ from crane_control.tools.bench import figure
 VARIANTS: dict[str, dict[str, list[str]]] = {
     "base": {},
     "batch10": {"controller": ["-p", "record_batch:=10"]},
+    "batch50": {"controller": ["-p", "record_batch:=50"]},
+    "batch100": {"controller": ["-p", "record_batch:=100"]},
     "rt0": {"controller": ["-p", "realtime_priority:=0"], "sim": ["-p", "realtime_priority:=0"]},
     "composed": {"compose": ["-p", "crane_controller:record_batch:=10"]},
     "inproc": {"bringup": []},
@@ -22,9 +24,10 @@ VARIANTS: dict[str, dict[str, list[str]]] = {
     "inproc_flush5": {"bringup": ["-p", "crane_logger:flush_period:=0.005"]},
     "plant_samples": {"logger": ["-p", "plant_samples:=true"]},
 }
-"""Extra ``--ros-args`` per process of each variant. ``base``: the defaults (one record per
+"""Extra ``--ros-args`` per process of each variant. ``base``: the defaults (ten records per
 message, the loop's processes at their default ``realtime_priority``); ``batch10``: ten
-records per controller_state message; ``rt0``: the simulator and the controller under
+records per controller_state message (the default), ``batch50`` and ``batch100`` fifty
+and a hundred; ``rt0``: the simulator and the controller under
 normal scheduling; ``composed``: simulator + controller in one process
 (``python -m crane_control.compose sim``, ten records per message) and the logger;
 ``inproc``: the three nodes on one executor (the phase ``inprocess``), ``inproc_flush10``
