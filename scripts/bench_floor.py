@@ -8,7 +8,8 @@ and compares the suite to it.
   :func:`crane_msgs_py.runtime.executor.run_nodes` loop calls the simulator's
   :class:`crane_sim.pacing.RealtimePacer` on a :class:`crane_sim.pacing.SampleClock`),
   one ``JointState`` per step, its bytes written by the simulator's ``JointStateBytes``, on
-  ``CONTROL_QOS``; it times the answers with the simulator's own
+  ``CONTROL_QOS``, the answers read on the simulator's ``PLANT_COMMAND_QOS``; it times the
+  answers with the simulator's own
   :class:`crane_sim.pacing.AnswerTiming`, so the figures mean exactly what the suite's do.
 - ``echo`` plays the controller: every ``JointState`` (taken as bytes and read by the
   controller's ``JointStateReader``, as the controller's is) is answered with one ``Float64``
@@ -41,7 +42,7 @@ from std_msgs.msg import Float64
 from crane_msgs_py import topics
 from crane_msgs_py.cdr import float64_message
 from crane_msgs_py.joint_state_cdr import JointStateBytes, JointStateReader
-from crane_msgs_py.qos import CONTROL_QOS
+from crane_msgs_py.qos import CONTROL_QOS, PLANT_COMMAND_QOS
 from crane_msgs_py.runtime.executor import PolledSubscription, run_nodes
 from crane_sim import pacing
 from crane_sim.settings import DEFAULT_TICKS_PER_STEP
@@ -80,7 +81,9 @@ class Ping(Node):
         self._ticks = ticks_per_step
         self._limit = round(duration * rate)  # samples; 0 = until stopped
         self._pub = self.create_publisher(JointState, topics.JOINT_STATES, CONTROL_QOS)
-        self._sub = PolledSubscription(self, Float64, topics.FORCE_COMMAND, CONTROL_QOS, raw=True)
+        self._sub = PolledSubscription(
+            self, Float64, topics.FORCE_COMMAND, PLANT_COMMAND_QOS, raw=True
+        )
         self._writer = JointStateBytes(topics.JOINT_NAMES)
         self._clock = pacing.SampleClock(rate, round(0.25 * rate), pacing.CATCH_UP_STEPS_PER_TICK)
         self.timing = pacing.AnswerTiming()

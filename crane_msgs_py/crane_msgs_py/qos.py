@@ -1,6 +1,7 @@
 """QoS profiles of the suite.
 
-Reliable everywhere: at 1 kHz a lost sample or command is a step without an answer. Depth 1
+Reliable everywhere but one reader (the realtime simulator's commands, see
+:data:`PLANT_COMMAND_QOS`): at 1 kHz a lost sample or command is a step without an answer. Depth 1
 dropped samples; the control loop keeps 100 so a paused controller still answers every
 sample, each with its own stamp (measurements: docs/performance.md, "QoS depths").
 """
@@ -19,6 +20,20 @@ CONTROL_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 """joint_states and force_command: the 1 kHz loop (reliable, keep-last 100)."""
+
+PLANT_COMMAND_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=CONTROL_QOS.depth,
+    reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)
+"""The realtime simulator's force_command reader: best effort. The plant takes the newest
+command at its next step, so a resent one would come too late to be used, and a reliable
+reader makes the controller's writer keep a heartbeat/acknowledgement exchange going, which
+wakes the middleware's event thread several times per step. It matches the controller's
+reliable writer, as a best-effort reader matches any writer. Lock-step keeps CONTROL_QOS:
+there each step waits for its command, so a lost one would stop the run
+(docs/performance.md, "Best-effort command reader")."""
 
 RECORD_DEPTH = 20_000
 """History of what the logger reads (20 s at 1 kHz). In lock-step the loop runs as fast as

@@ -52,7 +52,7 @@ from std_srvs.srv import Trigger
 from crane_msgs_py.cdr import float64_value
 from crane_msgs_py.convert import nanoseconds_to_stamp
 from crane_msgs_py.joint_state_cdr import JointStateBytes
-from crane_msgs_py.qos import CLOCK_QOS, CONTROL_QOS, DIAGNOSTICS_QOS
+from crane_msgs_py.qos import CLOCK_QOS, CONTROL_QOS, DIAGNOSTICS_QOS, PLANT_COMMAND_QOS
 from crane_msgs_py.runtime.executor import PolledSubscription, StartupError, main_for
 from crane_msgs_py.runtime.params import LiveParameters
 from crane_msgs_py.runtime.realtime import ProcessScheduling
@@ -145,7 +145,7 @@ class CraneSimNode(Node):
             )
         else:  # as bytes, read with the contract's Float64 reader (no message object)
             self._force_poll = PolledSubscription(
-                self, Float64, FORCE_COMMAND, CONTROL_QOS, raw=True
+                self, Float64, FORCE_COMMAND, PLANT_COMMAND_QOS, raw=True
             )
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(Trigger, "~/kick", self._on_kick)
