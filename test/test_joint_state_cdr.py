@@ -135,6 +135,36 @@ def test_any_cut_or_garbled_tail_is_a_value_error_or_a_full_read_never_a_crash(c
     assert len(got) == 6  # the junk happened to complete a message
 
 
+_STREAM_MESSAGES = [
+    typed(1, 2, JOINT_NAMES, [0.1, 0.2], [0.3, 0.4], []),
+    typed(3, 4, JOINT_NAMES, [-0.1, 0.0], [1.0, 2.0], [5.0, 0.0]),
+    typed(5, 6, ["payload_swing", "trolley"], [0.5, 0.6], [0.7, 0.8], []),
+    typed(7, 8, JOINT_NAMES, [0.1, 0.2], [0.3, 0.4], [], frame_id="base"),
+    typed(9, 10, JOINT_NAMES, [0.1], [0.3, 0.4], []),
+    typed(11, 12, ["a", "b", "trolley"], [1.0, 2.0, 3.0], [4.0, 5.0, 6.0], []),
+]
+
+
+@given(
+    order=st.lists(
+        st.tuples(st.integers(0, len(_STREAM_MESSAGES)), st.floats(allow_nan=False)), max_size=30
+    )
+)
+def test_a_reader_that_kept_a_layout_reads_every_message_as_a_fresh_reader_does(order):
+    # index len(_STREAM_MESSAGES): a garbled message (its full read fails) in the stream
+    r = JointStateReader()
+    for i, value in order:
+        if i == len(_STREAM_MESSAGES):
+            with pytest.raises(ValueError):
+                r.read(GOOD[:40])
+            continue
+        m = _STREAM_MESSAGES[i]
+        m.position = [value, *list(m.position)[1:]]
+        buf = serialise(m)
+        assert r.read(buf) == JointStateReader().read(buf)
+        assert r.read(buf) == JointStateReader().read(buf)  # once more, by the kept layout
+
+
 @pytest.mark.parametrize("value", [0.0, -12.5, 1e-300, math.inf, math.nan])
 def test_the_force_bytes_are_what_rclpy_reads_and_writes(value):
     from rclpy.serialization import deserialize_message

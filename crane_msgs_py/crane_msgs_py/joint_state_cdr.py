@@ -34,16 +34,36 @@ class JointStateReader:
     JointState (truncated, a count beyond the message, a string without its NUL). The names
     are decoded once: while the bytes of the name list equal the previous message's, the
     same tuple is returned, so a caller can compare name lists by identity first.
+
+    A stream keeps one layout (same length, frame, names and counts), so after each full
+    read the layout is kept as one ``struct`` (:class:`_Layout`); a message whose every
+    byte outside the stamp and the values equals the kept layout's is read with that one
+    call, any other by the full read.
     """
 
     def __init__(self) -> None:
         self._names_raw = b""
         self._names: tuple[str, ...] = ()
         self._doubles: dict[tuple[str, int], struct.Struct] = {}
+        self._layout: _Layout | None = None
 
     def read(
         self, buf: bytes
     ) -> tuple[int, int, tuple[str, ...], tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
+        lay = self._layout
+        if lay is not None and len(buf) == lay.size and buf[:HEADER_LEN] == lay.head:
+            v = lay.struct.unpack_from(buf, HEADER_LEN)
+            if (v[2], v[lay.fixed[1]], v[lay.fixed[2]]) == lay.fixed_bytes:
+                (p0, p1), (v0, v1), (e0, e1) = lay.arrays
+                return v[0], v[1], self._names, v[p0:p1], v[v0:v1], v[e0:e1]
+        self._layout = None  # (a failed full read may have changed the names)
+        got, runs = self._read_full(buf)
+        self._layout = _Layout(buf, runs)
+        return got
+
+    def _read_full(self, buf: bytes):
+        """The field-by-field read: the message and where its value runs are, as
+        ``(count, start)`` per array."""
         e = endian(buf)
         size = len(buf)
         try:
@@ -73,12 +93,14 @@ class JointStateReader:
                 self._names = self._decode_names(buf, names_at, count, u32)
                 self._names_raw = raw
             arrays = []
+            runs = []
             for _ in range(3):
                 pos = aligned(pos, 4)
                 (count,) = u32(buf, pos)
                 if not count:  # no values, no padding to them
                     arrays.append(())
                     pos += 4
+                    runs.append((0, pos))
                     continue
                 pos = aligned(pos + 4, 8)
                 if 8 * count > size - pos:
@@ -87,10 +109,11 @@ class JointStateReader:
                 if st is None:
                     st = self._doubles.setdefault((e, count), struct.Struct(f"{e}{count}d"))
                 arrays.append(st.unpack_from(buf, pos))
+                runs.append((count, pos))
                 pos += 8 * count
         except struct.error as err:
             raise ValueError(f"truncated JointState: {err}") from err
-        return sec, nanosec, self._names, arrays[0], arrays[1], arrays[2]
+        return (sec, nanosec, self._names, arrays[0], arrays[1], arrays[2]), runs
 
     @staticmethod
     def _decode_names(buf: bytes, pos: int, count: int, u32) -> tuple[str, ...]:
@@ -100,6 +123,38 @@ class JointStateReader:
             names.append(buf[pos + 4 : pos + 3 + n].decode("utf-8", "replace"))
             pos = aligned(pos + 4 + n, 4)
         return tuple(names)
+
+
+class _Layout:
+    """One JointState layout, learnt from a message read in full: the ``struct`` of the
+    whole message after the header: the stamp, then before each of the three value runs
+    the bytes up to it (the frame, the names and the first count; each other count, with
+    its padding)."""
+
+    __slots__ = ("arrays", "fixed", "fixed_bytes", "head", "size", "struct")
+
+    def __init__(self, buf: bytes, runs: list[tuple[int, int]]) -> None:
+        e = endian(buf)
+        self.size = len(buf)
+        self.head = buf[:HEADER_LEN]
+        fmt = [e, "iI"]
+        fixed_at = []  # index of each byte field in the unpacked tuple
+        fixed = []
+        arrays = []
+        at, index = HEADER_LEN + 8, 2
+        for count, start in runs:  # a byte field up to each run, then the run's doubles
+            fmt.append(f"{start - at}s")
+            fixed_at.append(index)
+            fixed.append(buf[at:start])
+            index += 1
+            fmt.append(f"{count}d")
+            arrays.append((index, index + count))
+            index += count
+            at = start + 8 * count
+        self.struct = struct.Struct("".join(fmt))
+        self.fixed = tuple(fixed_at)
+        self.fixed_bytes = tuple(fixed)
+        self.arrays = tuple(arrays)
 
 
 class JointStateBytes:
