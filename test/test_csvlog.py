@@ -13,13 +13,20 @@ import math
 import os
 import subprocess
 import sys
+import threading
+import time
 
 import pandas as pd
 import pytest
 import yaml
 
 from crane_control.csvlog.columns import Layout, format_rows
-from crane_control.csvlog.files import LineFile, RunFolderError, create_run_folder
+from crane_control.csvlog.files import (
+    BackgroundSync,
+    LineFile,
+    RunFolderError,
+    create_run_folder,
+)
 from crane_control.csvlog.pairing import SampleMatcher
 from crane_control.csvlog.paramlog import (
     EVENTS_COLUMNS,
@@ -330,6 +337,67 @@ def test_by_default_the_run_log_counts_skipped_samples_from_the_records_alone(tm
 
 def _log(tmp_path, **kw) -> RunLog:
     return RunLog(tmp_path / "run", HEADER, LAW_NAMES, **kw)
+
+
+class _SlowFsync:
+    """os.fsync that blocks until released (or fails with ``error``), counting its calls."""
+
+    def __init__(self, error: int | None = None) -> None:
+        self.release = threading.Event()
+        self.started = threading.Event()
+        self.calls = 0
+        self.error = error
+
+    def __call__(self, fd: int) -> None:
+        self.calls += 1
+        self.started.set()
+        assert self.release.wait(10.0)
+        if self.error is not None:
+            raise OSError(self.error, os.strerror(self.error))
+
+
+def _wait_for(pred, timeout: float = 10.0) -> bool:
+    end = time.monotonic() + timeout
+    while not pred() and time.monotonic() < end:
+        time.sleep(0.001)
+    return pred()
+
+
+def test_a_background_fsync_returns_at_once_and_skips_while_one_runs(tmp_path, monkeypatch):
+    slow = _SlowFsync()
+    monkeypatch.setattr(os, "fsync", slow)
+    f = LineFile(tmp_path / "a.csv")
+    sync = BackgroundSync()
+    assert sync.request(f) is True  # returns although the fsync blocks
+    assert slow.started.wait(10.0)
+    assert sync.request(f) is False  # the previous one still runs: skipped
+    os.close(f.fd)  # the file may close meanwhile: the thread syncs its own descriptor
+    f.fd = -1
+    slow.release.set()
+    assert _wait_for(lambda: sync.done == 1)
+    assert sync.failure is None and slow.calls == 1
+    assert sync.request(LineFile(tmp_path / "b.csv")) is True  # free again
+    sync.close()
+    assert sync.done == 2
+
+
+def test_a_failed_background_fsync_is_the_disk_error_and_stops_logging(tmp_path, monkeypatch):
+    log = _log(tmp_path)
+    log.add_record(APDSMC, record(0))
+    log.flush()
+    slow = _SlowFsync(error=errno.EIO)
+    monkeypatch.setattr(os, "fsync", slow)
+    log.sync_soon()
+    slow.release.set()
+    assert _wait_for(lambda: log._syncer.done == 1)
+    notes = log.take_notes()
+    assert [lvl for lvl, _ in notes] == ["error"] and "Input/output error" in notes[0][1]
+    log.add_record(APDSMC, record(1))
+    log.flush()
+    monkeypatch.undo()
+    s = log.close(interrupted=True)
+    assert s["rows_written"] == 1 and s["rows_not_written"] == 1
+    assert "log.csv failed: Input/output error" in s["disk_error"]
 
 
 def test_one_row_per_record_time_strictly_increasing_and_a_summary(tmp_path):

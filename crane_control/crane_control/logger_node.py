@@ -235,7 +235,7 @@ class CraneLogger(Node):
         self.log.flush()
         if self._fsync_period > 0.0 and time.monotonic() - self._last_sync >= self._fsync_period:
             self._last_sync = time.monotonic()
-            self.log.sync()
+            self.log.sync_soon()  # off this thread: in the bringup it is the control loop's
         notes = self.log.take_notes()
         if notes:
             self._report(notes)

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import queue
+import threading
 import time
 from pathlib import Path
 
@@ -61,6 +63,62 @@ class LineFile:
                 pass
             os.close(self.fd)
             self.fd = -1
+
+
+class BackgroundSync:
+    """fsyncs files on a thread of its own, one at a time.
+
+    An fsync blocks for milliseconds; on the executor's thread it delays everything that
+    thread runs (in the in-process bringup, the control loop). :meth:`request` returns at
+    once: it hands a duplicate of the file's descriptor to the thread (so the file may be
+    closed meanwhile) or, while the previous fsync still runs, skips this one (the next
+    request covers what came since). The first failure is kept in :attr:`failure` as
+    ``(file name, OSError)``; the owner reports it. :meth:`close` ends the thread.
+    """
+
+    def __init__(self) -> None:
+        self._queue: queue.SimpleQueue[tuple[int, str] | None] = queue.SimpleQueue()
+        self._busy = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.failure: tuple[str, OSError] | None = None
+        self.done = 0
+
+    def request(self, file: LineFile) -> bool:
+        """Start an fsync of ``file``; False when the previous one is still running."""
+        if self._busy.is_set():
+            return False
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._run, name="fsync", daemon=True)
+            self._thread.start()
+        try:
+            fd = os.dup(file.fd)
+        except OSError as e:  # no descriptor left: an error like a failed fsync
+            if self.failure is None:
+                self.failure = (file.path.name, e)
+            return False
+        self._busy.set()
+        self._queue.put((fd, file.path.name))
+        return True
+
+    def _run(self) -> None:
+        while (job := self._queue.get()) is not None:
+            fd, name = job
+            try:
+                os.fsync(fd)
+            except OSError as e:
+                if self.failure is None:
+                    self.failure = (name, e)
+            finally:
+                os.close(fd)
+                self.done += 1
+                self._busy.clear()
+
+    def close(self, timeout: float = 5.0) -> None:
+        """Wait for a running fsync (at most ``timeout`` s), then end the thread."""
+        if self._thread is not None:
+            self._queue.put(None)
+            self._thread.join(timeout)
+            self._thread = None
 
 
 def write_file_atomically(path: Path, text: str) -> None:

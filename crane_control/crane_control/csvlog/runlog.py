@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 from crane_control.csvlog.columns import Layout, format_rows
 from crane_control.csvlog.files import (
+    BackgroundSync,
     LineFile,
     RunFolderError,
     create_run_folder,
@@ -41,7 +42,8 @@ class RunLog:
     """The run folder and everything written into it.
 
     Hot path (per message, no I/O): :meth:`add_record`, :meth:`add_sample`. From a timer:
-    :meth:`flush` (formats and writes the buffered rows as whole lines), :meth:`sync`.
+    :meth:`flush` (formats and writes the buffered rows as whole lines), :meth:`sync` or
+    :meth:`sync_soon` (the same fsync on a thread of its own: :class:`BackgroundSync`).
     At the end: :meth:`close` (writes ``summary.json``).
 
     The first OSError while writing (disk full, file-size limit, I/O error) stops all
@@ -101,6 +103,7 @@ class RunLog:
         self.snapshot_nodes: list[str] = []
         self.snapshot_missing: list[str] = []
         self._notes: list[tuple[str, str]] = []
+        self._syncer = BackgroundSync()
 
     def _abandon_folder(self) -> None:
         """Remove what this run created when the start fails (only our own files)."""
@@ -267,6 +270,12 @@ class RunLog:
             except OSError as e:
                 self._disk_failed(e, self._part.file.path.name)
 
+    def sync_soon(self) -> None:
+        """:meth:`sync` on the syncer's thread: returns at once; a failure is reported as
+        the same disk error, by the next :meth:`take_notes`."""
+        if self.disk_error is None and self._part is not None:
+            self._syncer.request(self._part.file)
+
     def _disk_failed(self, e: OSError, name: str) -> None:
         if self.disk_error is not None:
             return
@@ -279,6 +288,9 @@ class RunLog:
         """``[(level, message), ...]`` to report since the last call: the disk error (once),
         lost records, a malformed record (first one), a new part file, records that came
         before the first plant sample."""
+        failed = self._syncer.failure
+        if failed is not None and self.disk_error is None:
+            self._disk_failed(failed[1], failed[0])
         notes = self._notes
         self._notes = []
         for source in (self.seq, self.matcher):
@@ -330,6 +342,7 @@ class RunLog:
         if self.closed:
             return self.summary(interrupted, stop_reason)
         self.closed = True
+        self._syncer.close()
         self.flush()
         if not self.parts and self.disk_error is None:
             cols = ["time_s"] + [x for x in self.header if x != "law_id"] + ["law"]
