@@ -164,7 +164,7 @@ def test_a_background_publisher_sends_every_message_in_order_and_counts_what_it_
 ):
     # The message object is reused between calls, as the driver's JointStateWriter does:
     # what leaves must be what it held at the call.
-    from crane_msgs_py.runtime.executor import BackgroundPublisher
+    from crane_msgs_py.runtime.background_publisher import BackgroundPublisher
 
     node = Node("background_publisher_test", context=ros_context)
     got: list[float] = []

@@ -15,7 +15,7 @@ which says why), so the watchdog does not wait for the executor. The executor th
 ``force_command`` (forwarded to the board at once while armed), the services, the
 parameters (:data:`crane_control.driver_config.SCHEMA`) and /diagnostics
 (:mod:`crane_control.driver_diagnostics`); ``joint_states`` and /diagnostics leave from a
-publishing thread (:class:`~crane_msgs_py.runtime.executor.BackgroundPublisher`).
+publishing thread (:class:`~crane_msgs_py.runtime.background_publisher.BackgroundPublisher`).
 """
 
 from __future__ import annotations
@@ -52,7 +52,8 @@ from crane_control.driver_link import DeviceLink, Outlets
 from crane_control.driver_transport import open_transport
 from crane_msgs_py.convert import JointStateWriter
 from crane_msgs_py.qos import CONTROL_QOS, DIAGNOSTICS_QOS
-from crane_msgs_py.runtime.executor import BackgroundPublisher, StartupError, main_for
+from crane_msgs_py.runtime.background_publisher import BackgroundPublisher
+from crane_msgs_py.runtime.executor import StartupError, main_for
 from crane_msgs_py.runtime.params import LiveParameters
 from crane_msgs_py.runtime.realtime import ProcessScheduling
 from crane_msgs_py.topics import DIAGNOSTICS, FORCE_COMMAND, JOINT_STATES
