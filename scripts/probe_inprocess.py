@@ -10,7 +10,7 @@ calls that began in the 3 ms before it. The timing itself adds about a microseco
 call. How the figures of docs/performance.md ("In-process: what delays the loop") were
 found.
 
-Usage: scripts/probe_inprocess [--seconds 30]
+Usage: scripts/probe_inprocess [--seconds 30] [--output-dir DIR]
 """
 
 from __future__ import annotations
@@ -114,7 +114,8 @@ class Probe:
 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--seconds", type=float, default=30.0)
+    p.add_argument("--seconds", type=float, default=30.0, help="[s] of the run (30)")
+    p.add_argument("--output-dir", help="the logger's run folder (runs/probe-inprocess-<time>)")
     a = p.parse_args()
     hold_domain_or_exit("scripts/probe_inprocess")
     probe = Probe()
@@ -123,7 +124,7 @@ def main() -> int:
             probe.time_method(cls, name)
     gc.callbacks.append(probe.on_gc)
     probe.watch_misses()
-    run = ROOT / "runs" / time.strftime("probe-inprocess-%Y%m%d-%H%M%S")
+    run = a.output_dir or ROOT / "runs" / time.strftime("probe-inprocess-%Y%m%d-%H%M%S")
     args = [
         "bringup",
         "--ros-args",
