@@ -69,6 +69,18 @@ class Probe:
     def spin_until(self, predicate, timeout: float) -> bool:
         return spin_until(self.executor, predicate, timeout)
 
+    def hold_force(self, f: float, timeout: float = 10.0) -> bool:
+        """Publish ``f`` until the plant applies it. The realtime plant reads its commands
+        best effort (PLANT_COMMAND_QOS): a command sent before its reader knows this
+        publisher is dropped, not sent again, so one publish right after matching may be
+        lost; once one has been applied, the reader has matched."""
+
+        def applied() -> bool:
+            self.publish_force(f)
+            return bool(self.states) and self.states[-1][1].effort[0] == f
+
+        return self.spin_until(applied, timeout)
+
     def spin_for(self, seconds: float) -> None:
         self.spin_until(lambda: False, seconds)
 
@@ -193,7 +205,7 @@ def test_a_non_finite_or_unreadable_force_command_is_ignored_and_reported(start_
     p = probe()
     p.wait_for_states()
     assert p.spin_until(lambda: p.force_pub.get_subscription_count() >= 1, 10.0)
-    p.publish_force(1.5)
+    assert p.hold_force(1.5)
     p.publish_force(math.nan)
     p.publish_force(math.inf)
     p.force_pub.publish(b"\x00\x01\x00\x00\x01")  # bytes that are no Float64: held too
@@ -283,8 +295,7 @@ def test_sigint_applies_zero_force_and_publishes_a_final_state(start_node, probe
     p = probe()
     p.wait_for_states()
     assert p.spin_until(lambda: p.force_pub.get_subscription_count() >= 1, 10.0)
-    p.publish_force(3.0)
-    assert p.spin_until(lambda: p.states[-1][1].effort[0] == 3.0, 5.0)
+    assert p.hold_force(3.0)
     proc.signal(signal.SIGINT)
     assert p.spin_until(lambda: not proc.alive(), 10.0)
     p.spin_for(0.3)
