@@ -52,6 +52,7 @@ class Probe:
         self.stats: dict[str, list[float]] = defaultdict(lambda: [0, 0.0, 0, 0.0])
         self.calls: list[tuple[int, int, str]] = []  # (start, end, name) of calls > NEAR_US
         self.misses: list[int] = []
+        self.stopping = False  # the simulator's final sample is not a paced one
         self._gc_start: dict[int, int] = {}
 
     def note(self, key: str, start: int, end: int) -> None:
@@ -86,16 +87,24 @@ class Probe:
             self.note(f"gc generation {g}", self._gc_start[g], time.perf_counter_ns())
 
     def watch_misses(self) -> None:
+        """Count the missed updates as the simulator's LOOP_TIMING does: its paced samples,
+        not the final one of its shutdown."""
         published = pacing.AnswerTiming.published
+        shutdown = CraneSimNode.on_shutdown
         misses = self.misses
 
         def counting(timing, mono_ns, late_ns=None):
             before = timing.missed
             published(timing, mono_ns, late_ns)
-            if timing.missed > before:
+            if timing.missed > before and not self.stopping:
                 misses.append(time.perf_counter_ns())
 
+        def stopping(node) -> None:
+            self.stopping = True
+            shutdown(node)
+
         pacing.AnswerTiming.published = counting
+        CraneSimNode.on_shutdown = stopping
 
     def report(self) -> None:
         print(f"{'function':44s} {'calls':>8s} {'mean us':>8s} {'>300us':>7s} {'max us':>8s}")
