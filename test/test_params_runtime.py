@@ -191,6 +191,44 @@ def test_the_bringups_logger_flushes_every_10_ms_unless_its_params_say_otherwise
             n.destroy_node()
 
 
+def test_the_bringups_plant_starts_only_once_the_logger_has_its_parameter_snapshot(
+    ros_context, tmp_path, monkeypatch
+):
+    import time
+
+    from crane_control import bringup
+    from crane_msgs_py.runtime.executor import make_executor
+
+    out = [Parameter("output_dir", value=str(tmp_path / "run")),
+           Parameter("snapshot_timeout", value=0.3)]  # fmt: skip
+    monkeypatch.setattr(bringup, "CraneLogger", lambda **k: CraneLogger(
+        context=ros_context, parameter_overrides=out, **k))  # fmt: skip
+    monkeypatch.setattr(bringup, "CraneSimNode", lambda: CraneSimNode(context=ros_context))
+    make_logger, _controller, make_plant = bringup.factories()
+    logger, plant = make_logger(), make_plant()
+    pace = plant.take_pacing()
+    ex = make_executor(context=ros_context)
+    ex.add_node(logger)
+    try:
+        for _ in range(50):  # 50 ms of turns: the snapshot still waits for its nodes
+            pace(time.monotonic_ns())
+            time.sleep(0.001)
+        assert not logger.snapshot_written and plant.timing.samples == 0
+        end = time.monotonic() + 10.0
+        while not logger.snapshot_written and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)  # until its snapshot_timeout
+        assert logger.snapshot_written
+        for _ in range(50):
+            pace(time.monotonic_ns())
+            time.sleep(0.001)
+        assert plant.timing.samples > 0  # now it steps
+    finally:
+        ex.shutdown()
+        logger.on_shutdown()
+        for n in (plant, logger):
+            n.destroy_node()
+
+
 @pytest.mark.parametrize(
     "package, executable, extra, text, words",
     [

@@ -12,6 +12,7 @@ one thread the logger does not see those two last messages), and the process exi
 The logger's ``duration`` ends the run as it does for ``scripts/experiment``
 (``scripts/experiment --in-process`` runs this module); its ``flush_period`` defaults to
 :data:`FLUSH_PERIOD_S` here, since its flushes run on the loop's thread.
+The plant starts once the logger has written ``params.yaml`` (:func:`factories`).
 
 Why: the nodes then exchange every message inside one Fast DDS participant on one thread,
 so a control step costs about a tenth of the thread wake-ups of three processes (which is
@@ -51,12 +52,24 @@ more CPU (A/B in docs/performance.md)."""
 
 def factories(default_law: str = "apdsmc") -> list:
     """The node factories in start order: logger and controller first, the plant last (so
-    the first samples find a controller, as ``scripts/experiment`` starts them)."""
-    return [
-        lambda: CraneLogger(flush_period=FLUSH_PERIOD_S),
-        lambda: ControllerNode(default_law=default_law),
-        CraneSimNode,
-    ]
+    the first samples find a controller, as ``scripts/experiment`` starts them).
+
+    The plant starts once the logger has written its parameter snapshot (within the
+    logger's ``snapshot_timeout``), besides its own start rules: the snapshot's service
+    calls and its write ran between the first steps otherwise, on this one thread, and
+    delayed some of them past their period (docs/performance.md)."""
+    made: list[CraneLogger] = []
+
+    def logger() -> CraneLogger:
+        made.append(CraneLogger(flush_period=FLUSH_PERIOD_S))
+        return made[0]
+
+    def plant() -> CraneSimNode:
+        node = CraneSimNode()
+        node.start_gate = lambda: made[0].snapshot_written
+        return node
+
+    return [logger, lambda: ControllerNode(default_law=default_law), plant]
 
 
 def main(args: Sequence[str] | None = None) -> int:

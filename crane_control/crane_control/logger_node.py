@@ -181,6 +181,11 @@ class CraneLogger(Node):
     # -- for run_nodes --
 
     @property
+    def snapshot_written(self) -> bool:
+        """params.yaml is written (all of ``snapshot_nodes`` answered, or its timeout)."""
+        return self._snapshot_written
+
+    @property
     def finished(self) -> bool:
         """True once ``duration`` of records is logged: the runtime then stops the node."""
         return self.log.finished

@@ -151,6 +151,10 @@ class CraneSimNode(Node):
         self.create_service(Trigger, "~/kick", self._on_kick)
         self._released = not v["start_paused"]  # ~/start releases a paused plant
         self.create_service(Trigger, "~/start", self._on_start)
+        self.start_gate: Callable[[], bool] | None = None
+        """Set by a process that composes the plant with other nodes: the plant starts only
+        once it returns True, besides its own start rules (the in-process bringup: once the
+        logger has its parameter snapshot, so that start-up work is not done between steps)."""
 
         # stamps (both modes) and deadlines (realtime; its time base is set by the first tick)
         self._samples = SampleClock(
@@ -260,7 +264,7 @@ class CraneSimNode(Node):
         if not clock.started:
             # A sample sent before a reader has matched never reaches it: the logger whose
             # subscription matched late would miss the run's first records' plant samples.
-            if not self._released:
+            if not self._released or (self.start_gate is not None and not self.start_gate()):
                 return now + START_POLL_NS
             wanted = int(self._values["start_min_subscribers"])
             if wanted and not self._match_gate.update(
@@ -290,6 +294,7 @@ class CraneSimNode(Node):
     def _lockstep_poll(self) -> None:
         matched = (
             self._released
+            and (self.start_gate is None or self.start_gate())
             and self._js_pub.get_subscription_count()
             >= int(self._values["lockstep_min_subscribers"])
             and self._force_sub.get_publisher_count() >= 1
