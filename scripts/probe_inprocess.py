@@ -39,7 +39,7 @@ TIMED = {
     CraneLogger: ("_on_record", "_on_flush", "_publish_diagnostics", "_snapshot_step"),
     ControllerNode: ("_on_joint_state", "_publish_diagnostics"),
     CraneSimNode: ("_pace", "_publish_diagnostics"),
-    RunLog: ("flush", "sync", "sync_soon", "write_snapshot"),
+    RunLog: ("flush", "sync_soon", "write_snapshot"),
     LineFile: ("write",),
 }
 LONG_US = 300.0  # counted as long

@@ -552,7 +552,7 @@ def test_a_full_disk_stops_logging_once_and_leaves_whole_lines(tmp_path):
     for i in range(100, 200):
         log.add_record(APDSMC, record(i))
     log.flush()
-    log.sync()
+    log.sync_soon()
     assert log.take_notes() == []  # reported once
     s = log.close(interrupted=True)
     raw = (tmp_path / "run" / "log.csv").read_bytes()

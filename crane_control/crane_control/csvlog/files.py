@@ -52,9 +52,6 @@ class LineFile:
         self.size += done
         return data.count(b"\n")
 
-    def sync(self) -> None:
-        os.fsync(self.fd)
-
     def close(self) -> None:
         if self.fd >= 0:
             try:

@@ -42,8 +42,8 @@ class RunLog:
     """The run folder and everything written into it.
 
     Hot path (per message, no I/O): :meth:`add_record`, :meth:`add_sample`. From a timer:
-    :meth:`flush` (formats and writes the buffered rows as whole lines), :meth:`sync` or
-    :meth:`sync_soon` (the same fsync on a thread of its own: :class:`BackgroundSync`).
+    :meth:`flush` (formats and writes the buffered rows as whole lines), :meth:`sync_soon`
+    (an fsync on a thread of its own: :class:`BackgroundSync`).
     At the end: :meth:`close` (writes ``summary.json``).
 
     The first OSError while writing (disk full, file-size limit, I/O error) stops all
@@ -262,17 +262,10 @@ class RunLog:
         part.last_time_s = rows[-1][0]
         part.rows += len(rows)
 
-    def sync(self) -> None:
-        """fsync the log (a power cut then loses at most what came since)."""
-        if self.disk_error is None and self._part is not None:
-            try:
-                self._part.file.sync()
-            except OSError as e:
-                self._disk_failed(e, self._part.file.path.name)
-
     def sync_soon(self) -> None:
-        """:meth:`sync` on the syncer's thread: returns at once; a failure is reported as
-        the same disk error, by the next :meth:`take_notes`."""
+        """fsync the log (a power cut then loses at most what came since) on the syncer's
+        thread: returns at once; a failure is reported as a disk error like a failed write,
+        by the next :meth:`take_notes`."""
         if self.disk_error is None and self._part is not None:
             self._syncer.request(self._part.file)
 
