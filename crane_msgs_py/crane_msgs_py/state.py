@@ -74,7 +74,7 @@ def find_joints(names: Sequence[str]) -> tuple[JointIndex | None, str]:
         ``index`` is None when a joint is missing or duplicated, and ``reason`` then says
         which joints were expected and which were received.
     """
-    if names is JOINT_NAMES or names == JOINT_NAMES or list(names) == _CANONICAL:
+    if names == JOINT_NAMES or list(names) == _CANONICAL:
         # the common case (a tuple from JointStateReader, a list from a message), kept cheap
         return _CANONICAL_INDEX, ""
     found: dict[str, int] = {}

@@ -259,12 +259,17 @@ class CraneSimNode(Node):
         self.event_latency_ns = round(EVENT_LATENCY_S * 1e9)
         return self._pace
 
+    def _may_start(self) -> bool:
+        """Released (``start_paused``, ``~/start``) and let through by :attr:`start_gate`:
+        the rules both modes share, before their own matching of the peers."""
+        return self._released and (self.start_gate is None or self.start_gate())
+
     def _pace(self, now: int) -> int:
         clock = self._samples
         if not clock.started:
             # A sample sent before a reader has matched never reaches it: the logger whose
             # subscription matched late would miss the run's first records' plant samples.
-            if not self._released or (self.start_gate is not None and not self.start_gate()):
+            if not self._may_start():
                 return now + START_POLL_NS
             wanted = int(self._values["start_min_subscribers"])
             if wanted and not self._match_gate.update(
@@ -293,8 +298,7 @@ class CraneSimNode(Node):
 
     def _lockstep_poll(self) -> None:
         matched = (
-            self._released
-            and (self.start_gate is None or self.start_gate())
+            self._may_start()
             and self._js_pub.get_subscription_count()
             >= int(self._values["lockstep_min_subscribers"])
             and self._force_sub.get_publisher_count() >= 1
