@@ -163,12 +163,28 @@ def test_after_a_stall_the_backlog_goes_at_the_answer_rate_each_step_with_its_ow
     p.run(30 * MS)
     after = [t for t, _ in p.steps if t >= 21 * MS]
     assert len(p.steps) == 31  # caught up: every sample up to 30 ms went out
-    assert after[21] == 23 * MS  # caught up by 23 ms, back on the deadlines
-    # The schedule is never more than one wait behind the clock, so the sample right after
-    # the stall goes at once; every later one waits for its predecessor's answer.
-    assert p.timing.missed == 1
-    gaps = [b - a for a, b in itertools.pairwise(after[:22])]
-    assert gaps[1:] == [100_000] * 20  # one round trip (100 us) apart: ~10x real time
+    assert after[20:23] == [23 * MS, 23_100_000, 24 * MS]  # caught up, back on the deadlines
+    # Every sample after the stall waits for its predecessor's answer, the first one too:
+    # no step goes with the force of the one before it.
+    assert p.timing.missed == 0
+    gaps = [b - a for a, b in itertools.pairwise(after[:21])]
+    assert gaps == [100_000] * 20  # one round trip (100 us) apart: ~10x real time
+
+
+def test_a_wake_up_late_by_more_than_a_period_does_not_step_twice_with_one_force():
+    # on these VMs the loop's thread is now and then woken a millisecond late: the sample
+    # due meanwhile waits for the answer to the one sent on waking, not a missed update
+    p = PacedPlant(answer_after_ns=60_000)
+    p.run(3 * MS)
+    p.now = 4 * MS + 200_000  # sample 4 due at 4 ms, woken 1.2 ms late; sample 5 due at 5 ms
+    p.run(8 * MS)
+    times = [t for t, _ in p.steps]
+    assert times[4:] == [4_200_000, 5 * MS, 6 * MS, 7 * MS, 8 * MS]
+    p.now = 9 * MS + 1_200_000  # samples 9 and 10 due
+    p.run(12 * MS)
+    times = [t for t, _ in p.steps]
+    assert times[9:11] == [10_200_000, 10_260_000]  # the second one after its answer
+    assert p.timing.missed == 0
 
 
 def test_after_a_stall_without_answers_the_pacer_runs_at_twice_real_time_not_in_a_burst():
@@ -178,5 +194,5 @@ def test_after_a_stall_without_answers_the_pacer_runs_at_twice_real_time_not_in_
     p.run(31 * MS)
     after = [t for t, _ in p.steps if t >= 21 * MS]
     gaps = [b - a for a, b in itertools.pairwise(after)]
-    assert gaps[1:] == [CATCH_UP_WAIT_NS] * (len(gaps) - 1)  # one wait apart: 2x real time
-    assert len(after) == 22
+    assert gaps == [CATCH_UP_WAIT_NS] * len(gaps)  # one wait apart: 2x real time
+    assert len(after) == 21

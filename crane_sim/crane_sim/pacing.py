@@ -278,9 +278,12 @@ class RealtimePacer:
     deadline it began), and returns the monotonic time [ns] at which to call it again.
     Call it again at once when an answer arrives behind schedule. A sample may go at
     ``max(deadline, t)``, ``t`` being when the previous sample was answered, or, while it is
-    unanswered, when the previous one could go plus the wait: measured on that schedule,
-    not on when the caller woke, so a late wake-up costs no rate (the schedule is never
-    more than one wait behind the clock, so a long stall does not release a burst).
+    unanswered, when the previous one went plus the wait. From when it went, not from its
+    deadline: after a late wake-up the next sample, due already, still waits for the answer
+    to the one just sent (up to the wait) instead of following it at once with the same
+    force, a missed update per late wake-up (the rule until 2026-12-22; the bench's floor
+    and the suite both missed mostly that way). The backlog then goes at the answer rate,
+    and a long stall never releases a burst.
     Shared by the simulator and ``scripts/bench_floor.py``, so the floor is paced exactly
     like the suite.
 
@@ -334,8 +337,8 @@ class RealtimePacer:
             if now < t:
                 return t
             self.step(now - deadline)
-            # on the schedule, but never more than one wait behind: after a long stall
-            # the backlog must not burst out unanswered (depth-10 queues)
-            lag = now - self.wait_ns
-            self._could_go = t if t > lag else lag
+            # From when it went, not when it could have: a step that went late (a late
+            # wake-up) must not let the next one go at once, before its answer could come
+            # (the plant would step twice with one force: a missed update per late wake-up).
+            self._could_go = now
         return now  # more are due: again after one callback
