@@ -97,6 +97,35 @@ sys.exit(run_nodes([Patient], sys.argv[:1]))
 """
 
 
+def test_a_polled_message_keeps_its_arrival_time_when_the_callers_clock_reading_is_stale(
+    ros_context,
+):
+    # The loop reads the clock, then other work runs (a garbage collection) before the
+    # plant takes its commands: the arrival must not move back by that delay, or an answer
+    # that came in time would look older than the sample it answers.
+    node = Node("polled_stale_test", context=ros_context)
+    polled = PolledSubscription(node, Float64, "polled_stale", CONTROL_QOS)
+    pub = node.create_publisher(Float64, "polled_stale", CONTROL_QOS)
+    ex = make_executor(context=ros_context)
+    ex.add_node(node)
+    try:
+        assert _spin_until(ex, lambda: polled.get_publisher_count() >= 1, 10.0)
+        before = time.monotonic_ns()
+        pub.publish(Float64(data=1.0))
+        time.sleep(0.1)  # delivered meanwhile
+        stale = time.monotonic_ns()
+        time.sleep(0.3)  # what ran between the clock reading and the take
+        item = polled.take(stale)
+        assert item is not None
+        _, arrived = item
+        assert arrived <= stale
+        assert arrived >= before - 50_000_000, (arrived - before) / 1e6  # not 300 ms early
+    finally:
+        ex.shutdown()
+        polled.destroy()
+        node.destroy_node()
+
+
 def test_events_let_wait_are_still_run_when_the_node_is_stopped(ros_context, tmp_path):
     import signal
     import subprocess

@@ -338,14 +338,23 @@ class PolledSubscription:
 
     def take(self, now_ns: int) -> tuple[object, int] | None:
         """The oldest message not taken yet and when it arrived [monotonic ns, at most
-        ``now_ns``, which is ``time.monotonic_ns()`` of the caller], or None."""
+        ``now_ns``, which is ``time.monotonic_ns()`` of the caller], or None.
+
+        The middleware stamps the arrival in system time; it is turned into monotonic time
+        with both clocks read here, together. Not with ``now_ns``: the caller read it
+        before the take, and whatever ran since (a garbage collection, a slow take) would
+        make the arrival that much earlier than it was, before the sample it answers in the
+        in-process bringup, so a missed update was counted for an answer that had come in
+        time (docs/performance.md, session 10)."""
         got = self._take(self._type, self._raw)
         if got is None:
             return None
         msg, info = got
         rx = info.get("received_timestamp") or 0  # system time [ns]
-        age = time.time_ns() - rx if rx > 0 else 0
-        return msg, (now_ns - age if age > 0 else now_ns)
+        if rx <= 0:
+            return msg, now_ns
+        arrived = time.monotonic_ns() - (time.time_ns() - rx)
+        return msg, (arrived if arrived < now_ns else now_ns)
 
     def get_publisher_count(self) -> int:
         return self._sub.get_publisher_count()
