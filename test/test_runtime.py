@@ -285,3 +285,17 @@ def test_draining_the_events_executor_does_not_grow_memory(ros_context):
         ex.shutdown()
         node.destroy_node()
     assert grown < 500, f"RSS grew by {grown} kB over 50 000 drains"
+
+
+def test_the_objects_of_start_up_are_frozen_so_a_full_collection_skips_them():
+    import gc
+
+    from crane_msgs_py.runtime.executor import freeze_startup_objects
+
+    gc.unfreeze()
+    try:
+        junk = [[i] for i in range(1000)]  # alive at start-up, like a node's schema
+        freeze_startup_objects()
+        assert gc.get_freeze_count() >= len(junk)
+    finally:
+        gc.unfreeze()

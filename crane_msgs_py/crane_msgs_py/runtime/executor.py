@@ -31,6 +31,7 @@ in one call but leaks: in these wheels each call of the events executor's
 
 from __future__ import annotations
 
+import gc
 import signal
 import sys
 import threading
@@ -188,6 +189,16 @@ def _spin(ex, nodes: Sequence[Node], stop: threading.Event) -> None:
                 return
 
 
+def freeze_startup_objects() -> None:
+    """Collect once, then move every object alive into the collector's permanent generation
+    (``gc.freeze``): the modules, the nodes, the schemas stay for the process's life. A
+    full collection then only looks at what came since, where it otherwise walked all of
+    them: 13-18 ms on the loop's thread a few seconds into the in-process bringup, 15
+    samples late (docs/performance.md, session 10)."""
+    gc.collect()
+    gc.freeze()
+
+
 def run_nodes(
     factories: Sequence[Callable[[], Node]],
     args: Sequence[str] | None = None,
@@ -255,6 +266,7 @@ def run_nodes(
         ex = make_executor(executor)
         for n in nodes:
             ex.add_node(n)
+        freeze_startup_objects()
         _spin(ex, nodes, stop)
     except StartupError as e:
         print(f"error: {e}", file=sys.stderr)
