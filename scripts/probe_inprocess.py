@@ -10,7 +10,7 @@ calls that began in the 3 ms before it. The timing itself adds about a microseco
 call. How the figures of docs/performance.md ("In-process: what delays the loop") were
 found.
 
-Usage: scripts/probe_inprocess [--seconds 30] [--output-dir DIR]
+Usage: scripts/probe_inprocess [--seconds 30] [--output-dir DIR] [--realtime-priority 40]
 """
 
 from __future__ import annotations
@@ -125,6 +125,12 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--seconds", type=float, default=30.0, help="[s] of the run (30)")
     p.add_argument("--output-dir", help="the logger's run folder (runs/probe-inprocess-<time>)")
+    p.add_argument(
+        "--realtime-priority",
+        type=int,
+        default=0,
+        help="the nodes' realtime_priority (0, normal scheduling; scripts/bench runs 40)",
+    )
     a = p.parse_args()
     hold_domain_or_exit("scripts/probe_inprocess")
     probe = Probe()
@@ -144,7 +150,7 @@ def main() -> int:
         "-p",
         f"crane_logger:output_dir:={run}",
         "-p",
-        "realtime_priority:=0",
+        f"realtime_priority:={a.realtime_priority}",
     ]
     timer = threading.Timer(a.seconds, os.kill, (os.getpid(), signal.SIGINT))
     timer.start()

@@ -281,9 +281,9 @@ class RealtimePacer:
     unanswered, when the previous one went plus the wait. From when it went, not from its
     deadline: after a late wake-up the next sample, due already, still waits for the answer
     to the one just sent (up to the wait) instead of following it at once with the same
-    force, a missed update per late wake-up (the rule until 2026-12-22; the bench's floor
-    and the suite both missed mostly that way). The backlog then goes at the answer rate,
-    and a long stall never releases a burst.
+    force, a missed update per late wake-up (the rule until 2026-12-22, in the bench's floor
+    and in the suite alike). The backlog then goes at the answer rate, and a long stall
+    never releases a burst.
     Shared by the simulator and ``scripts/bench_floor.py``, so the floor is paced exactly
     like the suite.
 
