@@ -10,7 +10,13 @@ calls that began in the 3 ms before it. The timing itself adds about a microseco
 call. How the figures of docs/performance.md ("In-process: what delays the loop") were
 found.
 
+``--trace`` lists, before each miss, every timed call of the 1.5 ms before it (not only
+the long ones) and the simulator's samples and answers on one time line, with each
+answer's arrival as the simulator computed it: how the answers that came in time but were
+counted as missed were found (docs/performance.md, session 10).
+
 Usage: scripts/probe_inprocess [--seconds 30] [--output-dir DIR] [--realtime-priority 40]
+       [--trace]
 """
 
 from __future__ import annotations
@@ -45,10 +51,15 @@ TIMED = {
 LONG_US = 300.0  # counted as long
 NEAR_US = 150.0  # listed before a miss
 BEFORE_NS = 3_000_000  # how far before a miss calls are listed
+TRACE_BEFORE_NS = 1_500_000  # --trace: every call of this long before a miss
+TRACE_AFTER_NS = 200_000  # --trace: and of this long after it (the late answer)
 
 
 class Probe:
-    def __init__(self) -> None:
+    def __init__(self, trace: bool = False) -> None:
+        self.trace = trace
+        self.near_us = 0.0 if trace else NEAR_US
+        self.before_ns = TRACE_BEFORE_NS if trace else BEFORE_NS
         self.stats: dict[str, list[float]] = defaultdict(lambda: [0, 0.0, 0, 0.0])
         self.calls: list[tuple[int, int, str]] = []  # (start, end, name) of calls > NEAR_US
         self.misses: list[int] = []
@@ -62,7 +73,7 @@ class Probe:
         s[1] += us
         s[2] += us > LONG_US
         s[3] = max(s[3], us)
-        if us > NEAR_US:
+        if us > self.near_us:
             self.calls.append((start, end, f"{key}[{threading.current_thread().name}]"))
 
     def time_method(self, cls, name: str) -> None:
@@ -93,17 +104,34 @@ class Probe:
         shutdown = CraneSimNode.on_shutdown
         misses = self.misses
 
+        answered = pacing.AnswerTiming.answered
+        clock = time.perf_counter_ns
+
         def counting(timing, mono_ns, late_ns=None):
             before = timing.missed
             published(timing, mono_ns, late_ns)
+            if self.trace:
+                t = clock()
+                self.calls.append((t, t, "sample published"))
             if timing.missed > before and not self.stopping:
-                misses.append(time.perf_counter_ns())
+                misses.append(clock())
+
+        def answering(timing, mono_ns):
+            sent = timing._pending_ns
+            answered(timing, mono_ns)
+            t, now = clock(), time.monotonic_ns()
+            taken = "kept" if timing._pending_ns is None else "dropped as older than its sample"
+            ago = f"arrived {(now - mono_ns) / 1e3:.0f} us ago"
+            of = "" if sent is None else f", its sample sent {(now - sent) / 1e3:.0f} us ago"
+            self.calls.append((t, t, f"answer taken: {ago}{of}; {taken}"))
 
         def stopping(node) -> None:
             self.stopping = True
             shutdown(node)
 
         pacing.AnswerTiming.published = counting
+        if self.trace:
+            pacing.AnswerTiming.answered = answering
         CraneSimNode.on_shutdown = stopping
 
     def report(self) -> None:
@@ -113,10 +141,17 @@ class Probe:
         t0 = self.misses[0] if self.misses else 0
         print(f"\n{len(self.misses)} missed updates")
         for m in self.misses:
+            if self.trace:
+                print(f"  {(m - t0) / 1e9:8.3f} s:")
+                for a, b, k in sorted(self.calls):
+                    if m - self.before_ns <= a <= m + TRACE_AFTER_NS:
+                        took = f"{(b - a) / 1e3:6.0f} us" if b > a else " " * 9
+                        print(f"    {(a - m) / 1e3:+8.0f} us {took}  {k}")
+                continue
             near = [
                 f"{k} {(b - a) / 1e3:.0f} us, {(m - a) / 1e3:.0f} us before"
                 for a, b, k in self.calls
-                if m - BEFORE_NS <= a <= m
+                if m - self.before_ns <= a <= m
             ]
             print(f"  {(m - t0) / 1e9:8.3f} s: " + ("; ".join(near) or "no long call"))
 
@@ -126,6 +161,11 @@ def main() -> int:
     p.add_argument("--seconds", type=float, default=30.0, help="[s] of the run (30)")
     p.add_argument("--output-dir", help="the logger's run folder (runs/probe-inprocess-<time>)")
     p.add_argument(
+        "--trace",
+        action="store_true",
+        help="before each miss, every call, sample and answer on one time line",
+    )
+    p.add_argument(
         "--realtime-priority",
         type=int,
         default=0,
@@ -133,7 +173,7 @@ def main() -> int:
     )
     a = p.parse_args()
     hold_domain_or_exit("scripts/probe_inprocess")
-    probe = Probe()
+    probe = Probe(trace=a.trace)
     for cls, names in TIMED.items():
         for name in names:
             probe.time_method(cls, name)
