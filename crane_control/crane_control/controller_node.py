@@ -48,6 +48,7 @@ from crane_msgs_py.cdr import float64_message
 from crane_msgs_py.controller_state import CONTROLLER_STATE_HEADER, check_labels
 from crane_msgs_py.joint_state_cdr import JointStateReader
 from crane_msgs_py.qos import CONTROL_QOS, DIAGNOSTICS_QOS, RECORD_QOS
+from crane_msgs_py.runtime.chores import Chores
 from crane_msgs_py.runtime.executor import StartupError, run_nodes
 from crane_msgs_py.runtime.params import LiveParameters
 from crane_msgs_py.runtime.realtime import ProcessScheduling
@@ -161,9 +162,8 @@ class ControllerNode(Node):
         self.watchdog = StaleWatchdog(
             self, self._values["stale_timeout"], self._on_stale, clock=steady
         )
-        self._diag_timer = self.create_timer(
-            DIAGNOSTICS_PERIOD, self._publish_diagnostics, clock=steady
-        )
+        self.chores = Chores(self)  # run_nodes runs them between the plant's steps
+        self.chores.every(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
         # raw: the bytes are read by the contract's JointState reader, not turned into
         # rclpy's message objects (26 -> 5 us a sample, docs/performance.md)
         self._js_reader = JointStateReader()

@@ -41,6 +41,7 @@ from crane_msgs_py.cdr import joint_state_stamp
 from crane_msgs_py.controller_state import CONTROLLER_STATE_HEADER, RecordDecoder
 from crane_msgs_py.convert import stamp_to_seconds
 from crane_msgs_py.qos import DIAGNOSTICS_QOS, LOGGING_QOS, RECORD_QOS
+from crane_msgs_py.runtime.chores import Chores
 from crane_msgs_py.runtime.executor import StartupError, run_nodes
 from crane_msgs_py.runtime.params import LiveParameters
 from crane_msgs_py.topics import (
@@ -147,13 +148,13 @@ class CraneLogger(Node):
             qos_profile_parameter_events,
         )
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
-        # Timers on the steady clock: with use_sim_time a paused or slow simulation must not
-        # hold back the flushing (durability is about wall time).
+        # On the steady clock: with use_sim_time a paused or slow simulation must not hold
+        # back the flushing (durability is about wall time). The flush and the diagnostics
+        # are chores: run_nodes runs them between the plant's steps.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(float(p.get("flush_period")), self._on_flush, clock=steady)
-        self.create_timer(
-            float(p.get("diagnostics_period")), self._publish_diagnostics, clock=steady
-        )
+        self.chores = Chores(self)
+        self.chores.every(float(p.get("flush_period")), self._on_flush)
+        self.chores.every(float(p.get("diagnostics_period")), self._publish_diagnostics)
 
         self._snapshot: dict[str, dict[str, object]] = {
             _fqn(self.get_namespace(), self.get_name()): {

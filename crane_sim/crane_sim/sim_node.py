@@ -53,6 +53,7 @@ from crane_msgs_py.cdr import float64_value
 from crane_msgs_py.convert import nanoseconds_to_stamp
 from crane_msgs_py.joint_state_cdr import JointStateBytes
 from crane_msgs_py.qos import CLOCK_QOS, CONTROL_QOS, DIAGNOSTICS_QOS, PLANT_COMMAND_QOS
+from crane_msgs_py.runtime.chores import Chores
 from crane_msgs_py.runtime.executor import PolledSubscription, StartupError, main_for
 from crane_msgs_py.runtime.params import LiveParameters
 from crane_msgs_py.runtime.realtime import ProcessScheduling
@@ -190,7 +191,8 @@ class CraneSimNode(Node):
             self._mode, self._rate, self._plant, self._samples, self.timing, time.monotonic()
         )
         self._was_timed_out: bool | None = None
-        self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics, clock=self._steady)
+        self.chores = Chores(self)  # run_nodes runs them between the steps
+        self.chores.every(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
         # every thread of the process: the samples and the answers pass through the
         # middleware's threads as well as this one
         self.scheduling = ProcessScheduling()
@@ -258,6 +260,11 @@ class CraneSimNode(Node):
         self._tick_timer = None
         self.event_latency_ns = round(EVENT_LATENCY_S * 1e9)
         return self._pace
+
+    def loop_settled(self) -> bool:
+        """For run_nodes: the latest sample is answered (or none went out), so work that
+        can wait may run until the next step without delaying an answer."""
+        return not self.timing.pending
 
     def _may_start(self) -> bool:
         """Released (``start_paused``, ``~/start``) and let through by :attr:`start_gate`:

@@ -43,6 +43,8 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+from crane_msgs_py.runtime.chores import ChoreRunner, take_chores
+
 SPIN_TIMEOUT_S = 0.05
 """Longest the executor waits for a callback before the loop looks at the stop flag [s]."""
 
@@ -123,11 +125,17 @@ def drain(spin_once: Callable[..., None], nodes: Sequence[Node]) -> int:
     return calls
 
 
+def _settled(nodes: Sequence[Node]) -> list[Callable[[], bool]]:
+    """``loop_settled()`` of the nodes that pace the loop and say when their step is done."""
+    return [f for n in nodes if (f := getattr(n, "loop_settled", None)) is not None]
+
+
 def _spin(ex, nodes: Sequence[Node], stop: threading.Event) -> None:
-    """The executor loop: per turn, one callback (or the pacing deadline, or the timeout);
-    or, while every node lets its events wait, a sleep, and every queued callback once the
-    shortest wait allowed has passed."""
+    """The executor loop: per turn, one chore (when there is room for it), or one
+    callback (or the pacing deadline, or the timeout); or, while every node lets its events
+    wait, a sleep, and every queued callback once the shortest wait allowed has passed."""
     pacers = _take_pacers(nodes)
+    settled = _settled(nodes) if pacers else []
     spin_once = ex.spin_once
     sleep = time.sleep
     ok = rclpy.ok
@@ -137,8 +145,11 @@ def _spin(ex, nodes: Sequence[Node], stop: threading.Event) -> None:
     next_check = 0
     next_drain = 0
     now = monotonic_ns()
+    chores = take_chores(nodes)
+    runner = ChoreRunner(chores, now) if chores else None
     while True:
         wait = timeout_ns
+        room = None
         if pacers:
             soonest = now + wait
             for pace in pacers:
@@ -147,8 +158,17 @@ def _spin(ex, nodes: Sequence[Node], stop: threading.Event) -> None:
                     soonest = wake
             now = monotonic_ns()  # a step takes time: wait from after it
             wait = soonest - now
+            room = wait if all(f() for f in settled) else -1
         hold = min(map(_latency, nodes))
-        if hold <= 0:
+        chore_ran = False
+        if runner is not None:
+            chore_ran = runner.run_one(now, room)  # then pace again before anything waits
+            t = runner.next_wake(now)
+            if t is not None and t - now < wait:
+                wait = t - now
+        if chore_ran:
+            pass
+        elif hold <= 0:
             spin_once(timeout_sec=wait * 1e-9 if wait > 0 else 0.0)
         elif now >= next_drain:
             drain(spin_once, nodes)
@@ -198,6 +218,12 @@ def run_nodes(
     it returned (monotonic ns, or None for no wish) comes, waiting in the executor until
     then. A deadline met this way costs one wake-up of this thread, where an rclpy timer
     costs two (the events executor's timer thread, then this one).
+
+    A node may have periodic work that can wait a little (flushing, diagnostics): made
+    with :class:`crane_msgs_py.runtime.chores.Chores` as its attribute ``chores``, it is
+    taken from the node's timers and run by the loop, in the room between the plant's steps
+    (after the latest sample's answer, when the pacing node's ``loop_settled()`` is true,
+    and when the next step is further away than the chore takes; see that module).
 
     A node may say how long its incoming events (messages, timers, service requests) may
     wait before their callbacks run: attribute ``event_latency_ns`` (int, read every turn;
