@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import pytest
 
 from crane_msgs_py.runtime.chores import (
@@ -157,3 +159,90 @@ def test_a_nodes_chores_are_timers_until_the_loop_takes_them(ros_context):
         ex.shutdown()
     finally:
         node.destroy_node()
+
+
+class _Executor:
+    """A stand-in executor: spin_once runs the oldest queued callable, or sleeps a little."""
+
+    def __init__(self) -> None:
+        self.queue: list = []
+
+    def spin_once(self, timeout_sec=None) -> None:
+        if self.queue:
+            self.queue.pop(0)()
+        elif timeout_sec:
+            time.sleep(min(timeout_sec, 0.001))
+
+
+class _Plant:
+    """Paces the loop at 1 kHz; each sample's answer is an event the executor runs later."""
+
+    event_latency_ns = 0
+
+    def __init__(self, ex: _Executor, log: list, steps: int) -> None:
+        self.ex, self.log, self.left = ex, log, steps
+        self.pending = False
+        self.finished = False
+        self._next: int | None = None
+
+    def take_pacing(self):
+        return self._pace
+
+    def _pace(self, now: int) -> int:
+        if self._next is None:
+            self._next = now
+        if now >= self._next and not self.finished:
+            self.log.append("sample")
+            self.pending = True
+            self.ex.queue.append(self._answer)
+            self._next += MS
+            self.left -= 1
+            self.finished = self.left <= 0
+        return self._next
+
+    def _answer(self) -> None:
+        self.log.append("answer")
+        self.pending = False
+
+    def loop_settled(self) -> bool:
+        return not self.pending
+
+
+class _Timers:
+    """What Chores needs of a node."""
+
+    def __init__(self) -> None:
+        self.timers: list = []
+
+    def create_timer(self, period, callback, clock=None):
+        self.timers.append(callback)
+        return callback
+
+    def destroy_timer(self, timer) -> None:
+        self.timers.remove(timer)
+
+
+def test_under_run_nodes_loop_a_chore_runs_between_an_answer_and_the_next_sample(monkeypatch):
+    import threading
+
+    from crane_msgs_py.runtime import chores as chores_module
+    from crane_msgs_py.runtime import executor
+
+    # never forced here (a VM pause would force one and make this test flaky): the rule
+    # under test is the room after the answer
+    monkeypatch.setattr(chores_module, "MAX_DELAY_NS", 3_600 * 10**9)
+    monkeypatch.setattr(executor.rclpy, "ok", lambda: True)
+    ex, log = _Executor(), []
+    plant = _Plant(ex, log, steps=60)
+    worker = _Timers()
+    worker.chores = Chores(worker)
+    worker.chores.every(0.005, lambda: log.append("chore"))
+    executor._spin(ex, [plant, worker], threading.Event())
+    assert worker.timers == []  # the loop took the chore from its timer
+    assert log.count("chore") >= 3, log
+    for i, what in enumerate(log):
+        if what == "chore":
+            last = next(x for x in reversed(log[:i]) if x != "chore")
+            assert last == "answer", f"a chore ran while a sample waited: {log[i - 3 : i + 1]}"
+    # at most one chore before each sample
+    assert "chore,chore" not in ",".join(log)
