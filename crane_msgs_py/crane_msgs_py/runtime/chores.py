@@ -58,7 +58,6 @@ class Chores:
         self._node = node
         self._clock = Clock(clock_type=ClockType.STEADY_TIME)
         self._list: list[Chore] = []
-        self.taken = False
 
     def every(self, period_s: float, callback: Callable[[], None]) -> None:
         """Run ``callback`` every ``period_s`` seconds of steady time (not sim time: a
@@ -72,7 +71,6 @@ class Chores:
             if c.timer is not None:
                 self._node.destroy_timer(c.timer)
                 c.timer = None
-        self.taken = True
         return list(self._list)
 
 

@@ -223,7 +223,7 @@ def run_nodes(
     with :class:`crane_msgs_py.runtime.chores.Chores` as its attribute ``chores``, it is
     taken from the node's timers and run by the loop, in the room between the plant's steps
     (after the latest sample's answer, when the pacing node's ``loop_settled()`` is true,
-    and when the next step is further away than the chore takes; see that module).
+    and when the next step is at least ``chores.ROOM_NS`` away; see that module).
 
     A node may say how long its incoming events (messages, timers, service requests) may
     wait before their callbacks run: attribute ``event_latency_ns`` (int, read every turn;
