@@ -4,6 +4,7 @@ events wait when every node allows it and still runs them. No timing is judged h
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 
@@ -33,15 +34,27 @@ def _spin_until(ex, predicate, timeout: float) -> bool:
     return predicate()
 
 
-def test_a_polled_subscription_is_taken_by_its_owner_in_order_with_arrival_times(ros_context):
-    node = Node("polled_test", context=ros_context)
-    polled = PolledSubscription(node, Float64, "polled_topic", CONTROL_QOS)
-    pub = node.create_publisher(Float64, "polled_topic", CONTROL_QOS)
+@contextlib.contextmanager
+def _polled_pair(ros_context, name: str):
+    """A node with a polled subscription to ``name`` and a publisher to it, on an events
+    executor, matched; everything destroyed afterwards."""
+    node = Node(f"{name}_test", context=ros_context)
+    polled = PolledSubscription(node, Float64, name, CONTROL_QOS)
+    pub = node.create_publisher(Float64, name, CONTROL_QOS)
     ex = make_executor(context=ros_context)
     ex.add_node(node)
     try:
-        assert polled._sub not in list(node.subscriptions)  # the executor never sees it
         assert _spin_until(ex, lambda: polled.get_publisher_count() >= 1, 10.0)
+        yield node, polled, pub, ex
+    finally:
+        ex.shutdown()
+        polled.destroy()
+        node.destroy_node()
+
+
+def test_a_polled_subscription_is_taken_by_its_owner_in_order_with_arrival_times(ros_context):
+    with _polled_pair(ros_context, "polled_topic") as (node, polled, pub, ex):
+        assert polled._sub not in list(node.subscriptions)  # the executor never sees it
         before = time.monotonic_ns()
         for k in range(3):
             pub.publish(Float64(data=float(k)))
@@ -63,10 +76,6 @@ def test_a_polled_subscription_is_taken_by_its_owner_in_order_with_arrival_times
         # publish, give or take a clock adjustment of this VM
         assert all(a >= before - 50_000_000 for _, a in got), (before, got)
         assert polled.take(time.monotonic_ns()) is None
-    finally:
-        ex.shutdown()
-        polled.destroy()
-        node.destroy_node()
 
 
 CHILD = """
@@ -103,13 +112,7 @@ def test_a_polled_message_keeps_its_arrival_time_when_the_callers_clock_reading_
     # The loop reads the clock, then other work runs (a garbage collection) before the
     # plant takes its commands: the arrival must not move back by that delay, or an answer
     # that came in time would look older than the sample it answers.
-    node = Node("polled_stale_test", context=ros_context)
-    polled = PolledSubscription(node, Float64, "polled_stale", CONTROL_QOS)
-    pub = node.create_publisher(Float64, "polled_stale", CONTROL_QOS)
-    ex = make_executor(context=ros_context)
-    ex.add_node(node)
-    try:
-        assert _spin_until(ex, lambda: polled.get_publisher_count() >= 1, 10.0)
+    with _polled_pair(ros_context, "polled_stale") as (_, polled, pub, _ex):
         before = time.monotonic_ns()
         pub.publish(Float64(data=1.0))
         time.sleep(0.1)  # delivered meanwhile
@@ -120,10 +123,6 @@ def test_a_polled_message_keeps_its_arrival_time_when_the_callers_clock_reading_
         _, arrived = item
         assert arrived <= stale
         assert arrived >= before - 50_000_000, (arrived - before) / 1e6  # not 300 ms early
-    finally:
-        ex.shutdown()
-        polled.destroy()
-        node.destroy_node()
 
 
 def test_events_let_wait_are_still_run_when_the_node_is_stopped(ros_context, tmp_path):

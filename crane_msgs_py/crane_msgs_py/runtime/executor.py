@@ -163,9 +163,10 @@ def _spin(ex, nodes: Sequence[Node], stop: threading.Event) -> None:
         chore_ran = False
         if runner is not None:
             chore_ran = runner.run_one(now, room)  # then pace again before anything waits
-            t = runner.next_wake(now)
-            if t is not None and t - now < wait:
-                wait = t - now
+            if not chore_ran:
+                t = runner.next_wake(now)
+                if t is not None and t - now < wait:
+                    wait = t - now
         if chore_ran:
             pass
         elif hold <= 0:
