@@ -58,7 +58,8 @@ def test_the_writer_refuses_a_value_count_that_does_not_match_the_names():
         w.write(0, 0, (0.1,), (0.0, 0.0))
 
 
-TEXT = st.text(st.characters(blacklist_characters="\x00"), max_size=12)  # ROS strings: no NUL
+# ROS strings: UTF-8 (a lone surrogate has no encoding: rclpy cannot serialise it), no NUL
+TEXT = st.text(st.characters(codec="utf-8", exclude_characters="\x00"), max_size=12)
 NAMES = st.lists(TEXT, max_size=4)
 VALUES = st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=4)
 
